@@ -1,0 +1,59 @@
+# EvPropulsion: `make demo` and `make test` work on a fresh machine (they install what is missing).
+SHELL := /bin/bash
+VENV := .venv
+PY := $(VENV)/bin/python
+FMU := target/fmu/EvPropulsion.fmu
+
+.PHONY: all setup sysdeps venv fmu demo test test-rust test-py maps docs clippy fmt clean
+
+all: fmu
+
+# System packages: libclang for the fmi/fmi-sys dev-dependencies (bindgen) of the Rust tests.
+sysdeps:
+	@if ! ls /usr/lib/llvm-*/lib/libclang*.so* >/dev/null 2>&1 && ! ls /usr/lib/x86_64-linux-gnu/libclang*.so* >/dev/null 2>&1; then \
+		echo "installing libclang-dev"; \
+		if [ "$$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq libclang-dev; \
+		else sudo apt-get update -qq && sudo apt-get install -y -qq libclang-dev; fi; \
+	fi
+
+$(VENV)/.installed: tests_py/requirements.txt
+	python3 -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -r tests_py/requirements.txt
+	touch $@
+
+venv: $(VENV)/.installed
+
+setup: sysdeps venv
+
+fmu:
+	cargo run -q --release -p packaging
+
+docs:
+	cargo build -q
+	cp "$$(ls -td target/debug/build/ev_propulsion-*/out | head -1)/VARIABLES.md" docs/VARIABLES.md
+
+test-rust: sysdeps fmu
+	cargo test --workspace --all-targets
+
+test-py: venv fmu
+	$(PY) -m pytest tests_py -q
+
+test: setup fmu
+	cargo fmt --all -- --check
+	cargo clippy --workspace --all-targets -- -D warnings
+	cargo test --workspace --all-targets
+	$(PY) -m pytest tests_py -q
+
+demo: venv fmu
+	$(PY) tests_py/demo.py
+
+clippy:
+	cargo clippy --workspace --all-targets -- -D warnings
+
+fmt:
+	cargo fmt --all
+
+clean:
+	cargo clean
+	rm -rf out

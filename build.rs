@@ -1,0 +1,556 @@
+//! Generates the FMU's interface from the two source tables, so nothing is kept in step by hand:
+//! - `modelDescription/variables.toml`: name, type, causality, variability, unit, description,
+//!   and the Rust place of every variable;
+//! - `params/default.toml`: the start value of every parameter.
+//!
+//! Writes into OUT_DIR: `modelDescription.xml`, `vars_generated.rs` (value-reference table,
+//! metadata and the get/set dispatch over `model::Vars`), `index.html` (the FMU's documentation
+//! page) and `VARIABLES.md` (the README's variable reference). The GUID is a hash of the generated
+//! description, so any interface change changes it.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, Event};
+use quick_xml::Writer;
+use serde::Deserialize;
+use sha2::{Digest, Sha256};
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Table {
+    unit: Vec<Unit>,
+    variable: Vec<Var>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Unit {
+    name: String,
+    #[serde(default)]
+    kg: i32,
+    #[serde(default)]
+    m: i32,
+    #[serde(default)]
+    s: i32,
+    #[serde(default)]
+    rad: i32,
+    factor: Option<f64>,
+    #[serde(default)]
+    display: Vec<DisplayUnit>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DisplayUnit {
+    name: String,
+    factor: f64,
+}
+
+#[derive(Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+struct Var {
+    name: String,
+    #[serde(rename = "type")]
+    ty: String,
+    causality: String,
+    variability: String,
+    unit: Option<String>,
+    display_unit: Option<String>,
+    start: Option<toml::Value>,
+    min: Option<toml::Value>,
+    max: Option<toml::Value>,
+    depends: Option<Vec<String>>,
+    start_from: Option<String>,
+    rust: String,
+    description: String,
+}
+
+/// A variable with everything resolved: value reference, start value as text.
+struct Resolved {
+    v: Var,
+    vr: u32,
+    start: Option<String>,
+}
+
+const TYPES: [&str; 4] = ["Real", "Integer", "Boolean", "String"];
+
+fn main() {
+    let vars_path = "modelDescription/variables.toml";
+    let params_path = "params/default.toml";
+    println!("cargo:rerun-if-changed={vars_path}");
+    println!("cargo:rerun-if-changed={params_path}");
+    println!("cargo:rerun-if-changed=build.rs");
+
+    let table: Table = toml::from_str(&read(vars_path)).unwrap_or_else(|e| fail(vars_path, e));
+    let defaults: toml::Table = toml::from_str(&read(params_path)).unwrap_or_else(|e| fail(params_path, e));
+    let mut flat = BTreeMap::new();
+    flatten("", &defaults, &mut flat);
+
+    let resolved = resolve(&table, &flat);
+    let units: BTreeMap<&str, &Unit> = table.unit.iter().map(|u| (u.name.as_str(), u)).collect();
+    for r in &resolved {
+        if let Some(u) = &r.v.unit {
+            let unit = units.get(u.as_str()).unwrap_or_else(|| panic!("{}: unit {u} is not declared", r.v.name));
+            if let Some(du) = &r.v.display_unit {
+                assert!(
+                    unit.display.iter().any(|d| &d.name == du),
+                    "{}: display unit {du} not declared for {u}",
+                    r.v.name
+                );
+            }
+        }
+    }
+
+    let placeholder = "00000000-0000-0000-0000-000000000000";
+    let xml_template = model_description(&table, &resolved, placeholder);
+    let hash = Sha256::digest(xml_template.as_bytes());
+    let h: String = hash.iter().take(16).map(|b| format!("{b:02x}")).collect();
+    let guid = format!("{}-{}-{}-{}-{}", &h[0..8], &h[8..12], &h[12..16], &h[16..20], &h[20..32]);
+    let xml = xml_template.replace(placeholder, &guid);
+
+    let out = std::env::var("OUT_DIR").expect("OUT_DIR");
+    let out = Path::new(&out);
+    std::fs::write(out.join("modelDescription.xml"), &xml).expect("write xml");
+    std::fs::write(out.join("vars_generated.rs"), rust_code(&resolved, &guid)).expect("write rs");
+    std::fs::write(out.join("index.html"), html(&resolved, &guid)).expect("write html");
+    std::fs::write(out.join("VARIABLES.md"), markdown(&resolved)).expect("write md");
+}
+
+fn read(path: &str) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| fail(path, e))
+}
+
+fn fail(path: &str, e: impl std::fmt::Display) -> ! {
+    panic!("{path}: {e}")
+}
+
+fn flatten(prefix: &str, t: &toml::Table, out: &mut BTreeMap<String, toml::Value>) {
+    for (k, v) in t {
+        let name = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+        match v {
+            toml::Value::Table(sub) => flatten(&name, sub, out),
+            other => {
+                out.insert(name, other.clone());
+            }
+        }
+    }
+}
+
+fn resolve(table: &Table, flat: &BTreeMap<String, toml::Value>) -> Vec<Resolved> {
+    let mut next_vr = [0u32; 4];
+    let mut seen = std::collections::HashSet::new();
+    let mut out = Vec::new();
+    for v in &table.variable {
+        assert!(seen.insert(v.name.clone()), "duplicate variable {}", v.name);
+        let ti = TYPES.iter().position(|t| *t == v.ty).unwrap_or_else(|| panic!("{}: bad type {}", v.name, v.ty));
+        assert!(["input", "output", "parameter"].contains(&v.causality.as_str()), "{}: bad causality", v.name);
+        assert!(
+            ["continuous", "discrete", "fixed", "tunable"].contains(&v.variability.as_str()),
+            "{}: bad variability",
+            v.name
+        );
+        if v.ty != "Real" {
+            assert!(v.variability != "continuous", "{}: only Real can be continuous", v.name);
+        }
+        let start = match v.causality.as_str() {
+            "parameter" if v.ty == "String" => v.start.clone(),
+            "parameter" => {
+                assert!(v.start.is_none(), "{}: a parameter's start value belongs in params/default.toml", v.name);
+                Some(
+                    flat.get(&v.name)
+                        .cloned()
+                        .unwrap_or_else(|| panic!("{} has no value in params/default.toml", v.name)),
+                )
+            }
+            "input" => match &v.start_from {
+                Some(p) => {
+                    Some(flat.get(p).cloned().unwrap_or_else(|| panic!("{}: start_from {p} has no default", v.name)))
+                }
+                None => Some(v.start.clone().unwrap_or_else(|| zero(&v.ty))),
+            },
+            _ => {
+                assert!(v.start.is_none(), "{}: outputs take no start value", v.name);
+                assert!(v.depends.is_some(), "{}: outputs must list their direct dependencies", v.name);
+                None
+            }
+        };
+        let start = start.map(|s| value_text(&v.name, &v.ty, &s));
+        out.push(Resolved { v: v.clone(), vr: next_vr[ti], start });
+        next_vr[ti] += 1;
+    }
+    for k in flat.keys() {
+        assert!(
+            table.variable.iter().any(|v| &v.name == k && v.causality == "parameter"),
+            "params/default.toml: {k} is not a parameter in modelDescription/variables.toml"
+        );
+    }
+    out
+}
+
+fn zero(ty: &str) -> toml::Value {
+    match ty {
+        "Real" => toml::Value::Float(0.0),
+        "Integer" => toml::Value::Integer(0),
+        "Boolean" => toml::Value::Boolean(false),
+        _ => toml::Value::String(String::new()),
+    }
+}
+
+/// The value as FMI XML text; also checks the TOML type against the variable's type.
+fn value_text(name: &str, ty: &str, v: &toml::Value) -> String {
+    match (ty, v) {
+        ("Real", toml::Value::Float(f)) => real_text(*f),
+        ("Real", toml::Value::Integer(i)) => real_text(*i as f64),
+        ("Integer", toml::Value::Integer(i)) => i.to_string(),
+        ("Boolean", toml::Value::Boolean(b)) => b.to_string(),
+        ("String", toml::Value::String(s)) => s.clone(),
+        _ => panic!("{name}: value {v} does not fit type {ty}"),
+    }
+}
+
+/// Shortest text that parses back to the same f64 (Rust's `{:?}` guarantees the round trip).
+fn real_text(f: f64) -> String {
+    format!("{f:?}")
+}
+
+fn model_description(table: &Table, vars: &[Resolved], guid: &str) -> String {
+    let mut w = Writer::new_with_indent(Vec::new(), b' ', 2);
+    w.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None))).unwrap();
+    let mut root = BytesStart::new("fmiModelDescription");
+    root.push_attribute(("fmiVersion", "2.0"));
+    root.push_attribute(("modelName", "EvPropulsion"));
+    root.push_attribute(("guid", format!("{{{guid}}}").as_str()));
+    root.push_attribute((
+        "description",
+        "Modular electric-vehicle propulsion: main control unit, torque management and powertrain (0, 1 or 2 motors per axle)",
+    ));
+    root.push_attribute(("version", env!("CARGO_PKG_VERSION")));
+    root.push_attribute(("generationTool", "EvPropulsion build.rs"));
+    root.push_attribute(("variableNamingConvention", "structured"));
+    root.push_attribute(("numberOfEventIndicators", "0"));
+    w.write_event(Event::Start(root)).unwrap();
+
+    let mut cs = BytesStart::new("CoSimulation");
+    for (k, v) in [
+        ("modelIdentifier", "EvPropulsion"),
+        ("needsExecutionTool", "false"),
+        ("canHandleVariableCommunicationStepSize", "true"),
+        ("canInterpolateInputs", "false"),
+        ("maxOutputDerivativeOrder", "0"),
+        ("canRunAsynchronuously", "false"),
+        ("canBeInstantiatedOnlyOncePerProcess", "false"),
+        ("canNotUseMemoryManagementFunctions", "true"),
+        ("canGetAndSetFMUstate", "false"),
+        ("canSerializeFMUstate", "false"),
+        ("providesDirectionalDerivative", "false"),
+    ] {
+        cs.push_attribute((k, v));
+    }
+    w.write_event(Event::Empty(cs)).unwrap();
+
+    w.write_event(Event::Start(BytesStart::new("UnitDefinitions"))).unwrap();
+    for u in &table.unit {
+        let mut e = BytesStart::new("Unit");
+        e.push_attribute(("name", u.name.as_str()));
+        w.write_event(Event::Start(e)).unwrap();
+        let mut b = BytesStart::new("BaseUnit");
+        for (k, x) in [("kg", u.kg), ("m", u.m), ("s", u.s), ("rad", u.rad)] {
+            if x != 0 {
+                b.push_attribute((k, x.to_string().as_str()));
+            }
+        }
+        if let Some(f) = u.factor {
+            b.push_attribute(("factor", real_text(f).as_str()));
+        }
+        w.write_event(Event::Empty(b)).unwrap();
+        for d in &u.display {
+            let mut e = BytesStart::new("DisplayUnit");
+            e.push_attribute(("name", d.name.as_str()));
+            e.push_attribute(("factor", real_text(d.factor).as_str()));
+            w.write_event(Event::Empty(e)).unwrap();
+        }
+        w.write_event(Event::End(BytesEnd::new("Unit"))).unwrap();
+    }
+    w.write_event(Event::End(BytesEnd::new("UnitDefinitions"))).unwrap();
+
+    w.write_event(Event::Start(BytesStart::new("LogCategories"))).unwrap();
+    for (name, desc) in LOG_CATEGORIES {
+        let mut e = BytesStart::new("Category");
+        e.push_attribute(("name", name));
+        e.push_attribute(("description", desc));
+        w.write_event(Event::Empty(e)).unwrap();
+    }
+    w.write_event(Event::End(BytesEnd::new("LogCategories"))).unwrap();
+
+    let mut de = BytesStart::new("DefaultExperiment");
+    de.push_attribute(("startTime", "0.0"));
+    de.push_attribute(("stopTime", "10.0"));
+    de.push_attribute(("stepSize", "0.001"));
+    w.write_event(Event::Empty(de)).unwrap();
+
+    w.write_event(Event::Start(BytesStart::new("ModelVariables"))).unwrap();
+    for (i, r) in vars.iter().enumerate() {
+        w.write_event(Event::Comment(quick_xml::events::BytesText::new(&format!(" index {} ", i + 1)))).unwrap();
+        let mut e = BytesStart::new("ScalarVariable");
+        e.push_attribute(("name", r.v.name.as_str()));
+        e.push_attribute(("valueReference", r.vr.to_string().as_str()));
+        e.push_attribute(("description", r.v.description.as_str()));
+        e.push_attribute(("causality", r.v.causality.as_str()));
+        e.push_attribute(("variability", r.v.variability.as_str()));
+        w.write_event(Event::Start(e)).unwrap();
+        let mut t = BytesStart::new(r.v.ty.as_str());
+        if let Some(u) = &r.v.unit {
+            t.push_attribute(("unit", u.as_str()));
+        }
+        if let Some(du) = &r.v.display_unit {
+            t.push_attribute(("displayUnit", du.as_str()));
+        }
+        if let Some(m) = &r.v.min {
+            t.push_attribute(("min", value_text(&r.v.name, &r.v.ty, m).as_str()));
+        }
+        if let Some(m) = &r.v.max {
+            t.push_attribute(("max", value_text(&r.v.name, &r.v.ty, m).as_str()));
+        }
+        if let Some(s) = &r.start {
+            t.push_attribute(("start", s.as_str()));
+        }
+        w.write_event(Event::Empty(t)).unwrap();
+        w.write_event(Event::End(BytesEnd::new("ScalarVariable"))).unwrap();
+    }
+    w.write_event(Event::End(BytesEnd::new("ModelVariables"))).unwrap();
+
+    let index_of = |name: &str| -> usize {
+        1 + vars
+            .iter()
+            .position(|r| r.v.name == name)
+            .unwrap_or_else(|| panic!("depends names unknown variable {name}"))
+    };
+    w.write_event(Event::Start(BytesStart::new("ModelStructure"))).unwrap();
+    w.write_event(Event::Start(BytesStart::new("Outputs"))).unwrap();
+    let outputs: Vec<(usize, &Resolved)> =
+        vars.iter().enumerate().filter(|(_, r)| r.v.causality == "output").map(|(i, r)| (i + 1, r)).collect();
+    for (i, r) in &outputs {
+        let mut deps: Vec<usize> = r.v.depends.as_ref().unwrap().iter().map(|d| index_of(d)).collect();
+        for (d, name) in deps.iter().zip(r.v.depends.as_ref().unwrap()) {
+            assert_eq!(
+                vars[d - 1].v.causality,
+                "input",
+                "{}: may depend directly on inputs only, not {name}",
+                r.v.name
+            );
+        }
+        deps.sort_unstable();
+        let mut e = BytesStart::new("Unknown");
+        e.push_attribute(("index", i.to_string().as_str()));
+        let text: Vec<String> = deps.iter().map(|d| d.to_string()).collect();
+        e.push_attribute(("dependencies", text.join(" ").as_str()));
+        w.write_event(Event::Empty(e)).unwrap();
+    }
+    w.write_event(Event::End(BytesEnd::new("Outputs"))).unwrap();
+    // Initial values of the outputs depend on parameters and inputs alike: no dependency list
+    // (FMI 2.0: absent = depends on all knowns).
+    w.write_event(Event::Start(BytesStart::new("InitialUnknowns"))).unwrap();
+    for (i, _) in &outputs {
+        let mut e = BytesStart::new("Unknown");
+        e.push_attribute(("index", i.to_string().as_str()));
+        w.write_event(Event::Empty(e)).unwrap();
+    }
+    w.write_event(Event::End(BytesEnd::new("InitialUnknowns"))).unwrap();
+    w.write_event(Event::End(BytesEnd::new("ModelStructure"))).unwrap();
+    w.write_event(Event::End(BytesEnd::new("fmiModelDescription"))).unwrap();
+    let mut s = String::from_utf8(w.into_inner()).unwrap();
+    s.push('\n');
+    s
+}
+
+/// FMI log categories (name, description); the Rust side gets the same list.
+const LOG_CATEGORIES: [(&str, &str); 5] = [
+    ("logStatusWarning", "Warnings: clamped or ignored values, recoverable misuse"),
+    ("logStatusError", "Errors: rejected calls, invalid values or parameters, illegal call sequences"),
+    ("logStatusFatal", "Fatal errors: internal faults caught at the FMI boundary"),
+    ("logCalls", "Every FMI call with its arguments (debug; verbose)"),
+    ("logParams", "Parameter files loaded and the values they set"),
+];
+
+fn rust_ty(ty: &str) -> &'static str {
+    match ty {
+        "Real" => "f64",
+        "Integer" => "i32",
+        "Boolean" => "bool",
+        _ => "&str",
+    }
+}
+
+fn rust_code(vars: &[Resolved], guid: &str) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "// Generated by build.rs from modelDescription/variables.toml and params/default.toml.");
+    let _ = writeln!(s, "/// GUID of the generated modelDescription.xml (hash of its content).");
+    let _ = writeln!(s, "pub const GUID: &str = \"{{{guid}}}\";");
+    let _ = writeln!(s, "/// FMI log categories declared in modelDescription.xml.");
+    let _ = writeln!(s, "pub const LOG_CATEGORIES: [&str; {}] = [", LOG_CATEGORIES.len());
+    for (n, _) in LOG_CATEGORIES {
+        let _ = writeln!(s, "    {n:?},");
+    }
+    let _ = writeln!(s, "];");
+    let _ = writeln!(s, "/// Number of variables.");
+    let _ = writeln!(s, "pub const N_VARS: usize = {};", vars.len());
+    let _ = writeln!(s, "/// Every variable, in modelDescription order.");
+    let _ = writeln!(s, "pub static VARIABLES: [VarInfo; N_VARS] = [");
+    for r in vars {
+        let bound = |b: &Option<toml::Value>| -> String {
+            match b {
+                Some(toml::Value::Float(f)) => format!("Some({f:?})"),
+                Some(toml::Value::Integer(i)) => format!("Some({:?})", *i as f64),
+                _ => "None".into(),
+            }
+        };
+        let _ = writeln!(
+            s,
+            "    VarInfo {{ name: {:?}, vr: {}, ty: VarType::{}, causality: Causality::{}, variability: Variability::{}, unit: {:?}, min: {}, max: {} }},",
+            r.v.name,
+            r.vr,
+            r.v.ty,
+            cap(&r.v.causality),
+            cap(&r.v.variability),
+            r.v.unit.clone().unwrap_or_default(),
+            bound(&r.v.min),
+            bound(&r.v.max),
+        );
+    }
+    let _ = writeln!(s, "];");
+
+    // index lookup per type
+    for ty in TYPES {
+        let lower = ty.to_lowercase();
+        let _ = writeln!(s, "/// Index into VARIABLES of the {ty} variable with value reference `vr`.");
+        let _ = writeln!(s, "pub fn index_{lower}(vr: u32) -> Option<usize> {{");
+        let _ = writeln!(s, "    match vr {{");
+        for (i, r) in vars.iter().enumerate().filter(|(_, r)| r.v.ty == ty) {
+            let _ = writeln!(s, "        {} => Some({i}),", r.vr);
+        }
+        let _ = writeln!(s, "        _ => None,\n    }}\n}}");
+    }
+    // get
+    for ty in TYPES {
+        let lower = ty.to_lowercase();
+        let rt = rust_ty(ty);
+        let _ = writeln!(s, "/// Value of the {ty} variable at index `i` of VARIABLES.");
+        let lt = if ty == "String" { "<'a>(v: &'a Vars, i: usize) -> &'a str" } else { "(v: &Vars, i: usize) -> " };
+        if ty == "String" {
+            let _ = writeln!(s, "pub fn get_{lower}{lt} {{");
+        } else {
+            let _ = writeln!(s, "pub fn get_{lower}{lt}{rt} {{");
+        }
+        let _ = writeln!(s, "    match i {{");
+        for (i, r) in vars.iter().enumerate().filter(|(_, r)| r.v.ty == ty) {
+            let e = if ty == "String" { format!("v.{}.as_str()", r.v.rust) } else { format!("v.{}", r.v.rust) };
+            let _ = writeln!(s, "        {i} => {e},");
+        }
+        let dflt = match ty {
+            "Real" => "0.0",
+            "Integer" => "0",
+            "Boolean" => "false",
+            _ => "\"\"",
+        };
+        let _ = writeln!(s, "        _ => {dflt},\n    }}\n}}");
+    }
+    // set
+    for ty in TYPES {
+        let lower = ty.to_lowercase();
+        let rt = rust_ty(ty);
+        let _ = writeln!(s, "/// Sets the {ty} variable at index `i` of VARIABLES.");
+        let _ = writeln!(s, "pub fn set_{lower}(v: &mut Vars, i: usize, x: {rt}) {{");
+        let _ = writeln!(s, "    match i {{");
+        for (i, r) in vars.iter().enumerate().filter(|(_, r)| r.v.ty == ty) {
+            let e = if ty == "String" { "x.to_owned()" } else { "x" };
+            let _ = writeln!(s, "        {i} => v.{} = {e},", r.v.rust);
+        }
+        let _ = writeln!(s, "        _ => {{}}\n    }}\n}}");
+    }
+    // defaults
+    let _ = writeln!(s, "/// Sets every input and parameter to its start value (params/default.toml for parameters).");
+    let _ = writeln!(s, "pub fn set_start_values(v: &mut Vars) {{");
+    for r in vars {
+        if let Some(st) = &r.start {
+            let e = match r.v.ty.as_str() {
+                "Real" => format!("{}_f64", st),
+                "Integer" => format!("{st}_i32"),
+                "Boolean" => st.clone(),
+                _ => format!("{st:?}.to_owned()"),
+            };
+            let _ = writeln!(s, "    v.{} = {e};", r.v.rust);
+        }
+    }
+    let _ = writeln!(s, "}}");
+    s
+}
+
+fn cap(s: &str) -> String {
+    let mut c = s.chars();
+    match c.next() {
+        Some(f) => f.to_uppercase().collect::<String>() + c.as_str(),
+        None => String::new(),
+    }
+}
+
+fn html_escape(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+fn html(vars: &[Resolved], guid: &str) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>EvPropulsion FMU</title>\n<style>body{{font-family:sans-serif;margin:2em}}table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:3px 6px;font-size:90%}}th{{background:#eee}}</style></head><body>"
+    );
+    let _ = writeln!(s, "<h1>EvPropulsion</h1><p>FMI 2.0 co-simulation FMU of a modular electric-vehicle propulsion system. GUID {{{guid}}}. Signs: ISO 8855 (x forward, y left, z up); wheel order FL, FR, RL, RR.</p>");
+    let _ = writeln!(s, "<p>Parameter files ship in <code>resources/params/</code>; pick one with the String parameter <code>ParamsFile</code>. Values set by the host override the file.</p>");
+    for (title, caus) in [("Inputs", "input"), ("Outputs", "output"), ("Parameters", "parameter")] {
+        let _ = writeln!(s, "<h2>{title}</h2><table><tr><th>name</th><th>type</th><th>variability</th><th>unit</th><th>start</th><th>min</th><th>max</th><th>description</th></tr>");
+        for r in vars.iter().filter(|r| r.v.causality == caus) {
+            let b = |x: &Option<toml::Value>| x.as_ref().map(|x| x.to_string()).unwrap_or_default();
+            let _ = writeln!(
+                s,
+                "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+                html_escape(&r.v.name),
+                r.v.ty,
+                r.v.variability,
+                html_escape(r.v.unit.as_deref().unwrap_or("")),
+                html_escape(r.start.as_deref().unwrap_or("")),
+                b(&r.v.min),
+                b(&r.v.max),
+                html_escape(&r.v.description)
+            );
+        }
+        let _ = writeln!(s, "</table>");
+    }
+    let _ = writeln!(s, "</body></html>");
+    s
+}
+
+fn markdown(vars: &[Resolved]) -> String {
+    let mut s = String::from(
+        "<!-- Generated from modelDescription/variables.toml and params/default.toml by build.rs; `make docs` rewrites it. -->\n# EvPropulsion variable reference\n",
+    );
+    for (title, caus) in [("Inputs", "input"), ("Outputs", "output"), ("Parameters", "parameter")] {
+        let _ = writeln!(s, "\n## {title}\n\n| name | type | variability | unit | start | min | max | description |\n|---|---|---|---|---|---|---|---|");
+        for r in vars.iter().filter(|r| r.v.causality == caus) {
+            let b = |x: &Option<toml::Value>| x.as_ref().map(|x| x.to_string()).unwrap_or_default();
+            let _ = writeln!(
+                s,
+                "| `{}` | {} | {} | {} | {} | {} | {} | {} |",
+                r.v.name,
+                r.v.ty,
+                r.v.variability,
+                r.v.unit.as_deref().unwrap_or(""),
+                r.start.as_deref().unwrap_or(""),
+                b(&r.v.min),
+                b(&r.v.max),
+                r.v.description.replace('|', "\\|")
+            );
+        }
+    }
+    s
+}

@@ -1,0 +1,235 @@
+//! Parameter files and parameter validation.
+//!
+//! A parameter file uses the FMI names as nested TOML tables (flattening it gives the FMI names,
+//! see `params/default.toml`). It is applied through the same generated dispatch as the host's
+//! `fmi2Set*` calls, so a key is valid exactly when it is a parameter of the FMU. Every error names
+//! the key and the file.
+
+use super::generated::{self as g, VARIABLES};
+use super::vars::{Causality, VarType, Vars};
+
+/// Index into [`VARIABLES`] of the variable named `name`.
+pub fn find(name: &str) -> Option<usize> {
+    VARIABLES.iter().position(|v| v.name == name)
+}
+
+/// Applies the TOML text `text` (from `origin`, used in messages) to `vars`.
+/// On error nothing is guaranteed about `vars`: callers apply to a copy.
+pub fn apply_toml(vars: &mut Vars, text: &str, origin: &str) -> Result<Vec<usize>, String> {
+    let table: toml::Table = text.parse().map_err(|e: toml::de::Error| format!("{origin}: not valid TOML: {e}"))?;
+    let mut set = Vec::new();
+    apply_table(vars, "", &table, origin, &mut set)?;
+    Ok(set)
+}
+
+fn apply_table(
+    vars: &mut Vars,
+    prefix: &str,
+    t: &toml::Table,
+    origin: &str,
+    set: &mut Vec<usize>,
+) -> Result<(), String> {
+    for (k, v) in t {
+        let name = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+        if let toml::Value::Table(sub) = v {
+            apply_table(vars, &name, sub, origin, set)?;
+            continue;
+        }
+        let i = find(&name).ok_or_else(|| format!("{origin}: unknown parameter {name}"))?;
+        let info = &VARIABLES[i];
+        if info.causality != Causality::Parameter || info.name == "ParamsFile" {
+            return Err(format!("{origin}: {name} is not a parameter that a file can set"));
+        }
+        let wrong = |want: &str| format!("{origin}: {name} must be {want}, got {} `{v}`", v.type_str());
+        match (info.ty, v) {
+            (VarType::Real, toml::Value::Float(x)) => set_real_checked(vars, i, *x, origin)?,
+            (VarType::Real, toml::Value::Integer(x)) => set_real_checked(vars, i, *x as f64, origin)?,
+            (VarType::Real, _) => return Err(wrong("a number")),
+            (VarType::Integer, toml::Value::Integer(x)) => {
+                let x = i32::try_from(*x).map_err(|_| wrong("a 32-bit integer"))?;
+                info.check_range(x as f64).map_err(|e| format!("{origin}: {e}"))?;
+                g::set_integer(vars, i, x);
+            }
+            (VarType::Integer, _) => return Err(wrong("an integer")),
+            (VarType::Boolean, toml::Value::Boolean(x)) => g::set_boolean(vars, i, *x),
+            (VarType::Boolean, _) => return Err(wrong("true or false")),
+            (VarType::String, toml::Value::String(x)) => g::set_string(vars, i, x),
+            (VarType::String, _) => return Err(wrong("a string")),
+        }
+        set.push(i);
+    }
+    Ok(())
+}
+
+fn set_real_checked(vars: &mut Vars, i: usize, x: f64, origin: &str) -> Result<(), String> {
+    VARIABLES[i].check_range(x).map_err(|e| format!("{origin}: {e}"))?;
+    g::set_real(vars, i, x);
+    Ok(())
+}
+
+/// Copies the value of variable `i` from `src` to `dst`.
+pub fn copy_var(dst: &mut Vars, src: &Vars, i: usize) {
+    match VARIABLES[i].ty {
+        VarType::Real => g::set_real(dst, i, g::get_real(src, i)),
+        VarType::Integer => g::set_integer(dst, i, g::get_integer(src, i)),
+        VarType::Boolean => g::set_boolean(dst, i, g::get_boolean(src, i)),
+        VarType::String => g::set_string(dst, i, g::get_string(src, i)),
+    }
+}
+
+/// Checks the whole parameter set for what single min/max bounds cannot express, and the bounds
+/// themselves (a file or the host may have bypassed neither, but this is the last gate before the
+/// model is built). Messages use the FMI names.
+pub fn validate(vars: &Vars) -> Result<(), String> {
+    for (i, info) in VARIABLES.iter().enumerate() {
+        if info.causality != Causality::Parameter {
+            continue;
+        }
+        match info.ty {
+            VarType::Real => info.check_range(g::get_real(vars, i))?,
+            VarType::Integer => info.check_range(g::get_integer(vars, i) as f64)?,
+            _ => {}
+        }
+    }
+    let p = &vars.params;
+    for (axle, a) in [("FrontAxle", &p.front), ("RearAxle", &p.rear)] {
+        if !(0..=2).contains(&a.n_motor) {
+            return Err(format!("PTparams.{axle}.N_motor = {} must be 0, 1 or 2", a.n_motor));
+        }
+        if a.n_motor > 0 {
+            for (name, x) in [
+                ("Motor.T_max_EM", a.motor.t_max),
+                ("Motor.P_max_EM", a.motor.p_max),
+                ("Motor.J_EM", a.motor.j),
+                ("Motor.Tc_controller", a.motor.tc),
+                ("Driveshaft.Stiffness", a.shaft.stiffness),
+                ("Trans_ratio", a.trans_ratio),
+            ] {
+                if x <= 0.0 {
+                    return Err(format!("PTparams.{axle}.{name} = {x} must be > 0 on an axle with motors"));
+                }
+            }
+        }
+    }
+    if p.front.n_motor == 0 && p.rear.n_motor == 0 {
+        // Legal (a towed trailer), but almost surely a mistake: the FMU then outputs zero torque.
+        return Err("PTparams.FrontAxle.N_motor and PTparams.RearAxle.N_motor are both 0: no motor at all".into());
+    }
+    if p.vehicle.wheel_radius <= 0.0 {
+        return Err(format!("VehicleParams.WheelRadius = {} must be > 0", p.vehicle.wheel_radius));
+    }
+    Ok(())
+}
+
+/// The parameter files shipped in the FMU's `resources/params/` (name, content), embedded so the
+/// in-process model and tests can use them too.
+pub const SHIPPED_FILES: [(&str, &str); 6] = [
+    ("default.toml", include_str!("../../params/default.toml")),
+    ("rwd.toml", include_str!("../../params/rwd.toml")),
+    ("fwd.toml", include_str!("../../params/fwd.toml")),
+    ("awd_1x1.toml", include_str!("../../params/awd_1x1.toml")),
+    ("awd_2x2.toml", include_str!("../../params/awd_2x2.toml")),
+    ("trimotor_1f2r.toml", include_str!("../../params/trimotor_1f2r.toml")),
+];
+
+/// Applies the parameter file `text` to `vars`, leaving the variables listed in `keep`
+/// (those the host set explicitly) as they are. All parameters not kept start from their default,
+/// so applying two files one after the other gives the second file over the defaults.
+/// Atomic: on error `vars` is unchanged.
+pub fn apply_file(vars: &mut Vars, keep: &[bool], text: &str, origin: &str) -> Result<(), String> {
+    let mut fresh = Vars::with_start_values();
+    apply_toml(&mut fresh, text, origin)?;
+    for (i, info) in VARIABLES.iter().enumerate() {
+        if info.causality == Causality::Parameter && info.name != "ParamsFile" && !keep[i] {
+            copy_var(vars, &fresh, i);
+        }
+    }
+    Ok(())
+}
+
+/// Vars with the defaults and then the named shipped file applied (for tests and tools).
+pub fn shipped(name: &str) -> Result<Vars, String> {
+    let text = SHIPPED_FILES
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, t)| *t)
+        .ok_or_else(|| format!("no shipped parameter file {name}"))?;
+    let mut v = Vars::with_start_values();
+    apply_file(&mut v, &[false; g::N_VARS], text, name)?;
+    v.params_file = name.to_owned();
+    Ok(v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_file_equals_builtin_defaults() {
+        let v = shipped("default.toml").unwrap();
+        let mut d = Vars::with_start_values();
+        d.params_file = "default.toml".into();
+        assert_eq!(v, d);
+        validate(&v).unwrap();
+    }
+
+    #[test]
+    fn every_shipped_layout_is_valid() {
+        for (name, _) in SHIPPED_FILES {
+            let v = shipped(name).unwrap();
+            validate(&v).unwrap_or_else(|e| panic!("{name}: {e}"));
+        }
+        let t = shipped("trimotor_1f2r.toml").unwrap();
+        assert_eq!((t.params.front.n_motor, t.params.rear.n_motor), (1, 2));
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let mut v = Vars::with_start_values();
+        let e = apply_toml(&mut v, "[PTparams.RearAxle.Motor]\nT_max = 3.0\n", "x.toml").unwrap_err();
+        assert_eq!(e, "x.toml: unknown parameter PTparams.RearAxle.Motor.T_max");
+    }
+
+    #[test]
+    fn wrong_type_is_named() {
+        let mut v = Vars::with_start_values();
+        let e = apply_toml(&mut v, "[PTparams.RearAxle]\nN_motor = 1.5\n", "x.toml").unwrap_err();
+        assert!(e.contains("PTparams.RearAxle.N_motor must be an integer"), "{e}");
+        let e = apply_toml(&mut v, "EXTERNAL_VEH_PARAMS_FLAG = 1\n", "x.toml").unwrap_err();
+        assert!(e.contains("EXTERNAL_VEH_PARAMS_FLAG must be true or false"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_is_named() {
+        let mut v = Vars::with_start_values();
+        let e = apply_toml(&mut v, "[PTparams.FrontAxle]\nN_motor = 3\n", "x.toml").unwrap_err();
+        assert!(e.contains("PTparams.FrontAxle.N_motor = 3 is above its maximum 2"), "{e}");
+        let e = apply_toml(&mut v, "[PTparams.FrontAxle.Motor]\nJ_EM = -0.1\n", "x.toml").unwrap_err();
+        assert!(e.contains("PTparams.FrontAxle.Motor.J_EM = -0.1 kg.m2 is below its minimum"), "{e}");
+        let e = apply_toml(&mut v, "[VehicleParams]\nWheelRadius = 0.0\n", "x.toml").unwrap_err();
+        assert!(e.contains("VehicleParams.WheelRadius = 0 m is below its minimum"), "{e}");
+    }
+
+    #[test]
+    fn file_is_atomic_and_keeps_host_values() {
+        let mut v = Vars::with_start_values();
+        let mut keep = [false; g::N_VARS];
+        let i = find("PTparams.RearAxle.N_motor").unwrap();
+        v.params.rear.n_motor = 2;
+        keep[i] = true;
+        apply_file(&mut v, &keep, "[PTparams.RearAxle]\nN_motor = 0\n[PTparams.FrontAxle]\nN_motor = 0\n", "f")
+            .unwrap();
+        assert_eq!((v.params.front.n_motor, v.params.rear.n_motor), (0, 2));
+        let before = v.clone();
+        assert!(apply_file(&mut v, &keep, "Ts_control = 0.002\nbogus = 1\n", "f").is_err());
+        assert_eq!(v, before);
+    }
+
+    #[test]
+    fn validation_rejects_no_motor() {
+        let mut v = Vars::with_start_values();
+        v.params.front.n_motor = 0;
+        v.params.rear.n_motor = 0;
+        assert!(validate(&v).unwrap_err().contains("no motor"));
+    }
+}

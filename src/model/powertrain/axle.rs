@@ -1,0 +1,87 @@
+//! Axle variants (report 3.4.1): none, one motor with an open differential, or two independent
+//! motors. Delegated by `match`, so each variant keeps its own, fixed-size data.
+
+use super::drive_unit::{DriveUnit, Physics};
+use crate::model::vars::AxleParams;
+
+/// One axle of the powertrain.
+// Unboxed on purpose: the variants are fixed-size and live for the whole run; a box would only
+// add an indirection to the hot path.
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Debug)]
+pub enum Axle {
+    /// No motor: both wheels free (zero drive torque).
+    Unpowered,
+    /// One motor, open differential: equal torque to both wheels, mean wheel speed.
+    Single(DriveUnit),
+    /// One motor per wheel: [left, right].
+    Dual([DriveUnit; 2]),
+}
+
+impl Axle {
+    /// The axle of `a` (N_motor 0, 1 or 2; validated before) with its wheels at `w` = [left, right].
+    pub fn new(a: &AxleParams, ts: f64, w: [f64; 2]) -> Self {
+        match a.n_motor {
+            1 => Axle::Single(DriveUnit::new(Physics::of_axle(a, 2.0), ts, 0.5 * (w[0] + w[1]))),
+            2 => {
+                let p = Physics::of_axle(a, 1.0);
+                Axle::Dual([DriveUnit::new(p, ts, w[0]), DriveUnit::new(p, ts, w[1])])
+            }
+            _ => Axle::Unpowered,
+        }
+    }
+
+    /// Number of motors.
+    pub fn n_motor(&self) -> usize {
+        match self {
+            Axle::Unpowered => 0,
+            Axle::Single(_) => 1,
+            Axle::Dual(_) => 2,
+        }
+    }
+
+    /// The units with the wheel speed each sees, for wheel speeds `w` = [left, right].
+    pub fn units_mut(&mut self) -> &mut [DriveUnit] {
+        match self {
+            Axle::Unpowered => &mut [],
+            Axle::Single(u) => std::slice::from_mut(u),
+            Axle::Dual(us) => us,
+        }
+    }
+
+    pub fn units(&self) -> &[DriveUnit] {
+        match self {
+            Axle::Unpowered => &[],
+            Axle::Single(u) => std::slice::from_ref(u),
+            Axle::Dual(us) => us,
+        }
+    }
+
+    /// Wheel speed seen by unit `k` of this axle.
+    pub fn unit_wheel_speed(&self, k: usize, w: [f64; 2]) -> f64 {
+        match self {
+            Axle::Single(_) => 0.5 * (w[0] + w[1]),
+            _ => w[k],
+        }
+    }
+
+    /// Wheel-torque request of unit `k` from the two wheel requests (N m at the wheels).
+    pub fn unit_request(&self, k: usize, req: [f64; 2]) -> f64 {
+        match self {
+            Axle::Single(_) => req[0] + req[1],
+            _ => req[k],
+        }
+    }
+
+    /// Drive torques on [left, right] wheel.
+    pub fn wheel_torques(&self, w: [f64; 2]) -> [f64; 2] {
+        match self {
+            Axle::Unpowered => [0.0, 0.0],
+            Axle::Single(u) => {
+                let t = 0.5 * u.physics.shaft_torque(&u.x, 0.5 * (w[0] + w[1]));
+                [t, t]
+            }
+            Axle::Dual([l, r]) => [l.physics.shaft_torque(&l.x, w[0]), r.physics.shaft_torque(&r.x, w[1])],
+        }
+    }
+}

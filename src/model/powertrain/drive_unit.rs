@@ -1,0 +1,318 @@
+//! One drive unit: motor (first-order torque response + rotor), transmission and driveshaft,
+//! against a wheel speed held from the host's input. Between control ticks the torque command
+//! and the wheel speed are constant and the unit is linear, so it is discretized exactly
+//! (zero-order hold, matrix exponential), stable and accurate for any step.
+//!
+//! State x = [T_EM, ω_m, φ, ∫T_s dt, ∫T_EM dt], input u = [T_cmd, ω_w]:
+//! ```text
+//! T_s     = k φ + b (ω_m / i − ω_w)              driveshaft, eq. 6, with transmission eq. 5
+//! dT_EM   = (T_cmd − T_EM) / Tc                  motor controller delay
+//! dω_m    = (T_EM − T_s / i) / J                 rotor, eq. 4
+//! dφ      = ω_m / i − ω_w
+//! d∫T_s   = T_s,   d∫T_EM = T_EM                 impulses, for the exact momentum balance
+//! ```
+//! A one-motor axle is one unit whose shaft is the two half-shafts in parallel (2k, 2b) and whose
+//! wheel speed is the mean of the two wheels (open differential, no dynamics, equal torques).
+
+use nalgebra::{SMatrix, SVector};
+
+use super::{driveshaft, motor, transmission};
+use crate::model::vars::AxleParams;
+
+/// Number of states of a drive unit.
+pub const NX: usize = 5;
+const NU: usize = 2;
+const NA: usize = NX + NU;
+
+pub type State = SVector<f64, NX>;
+type Phi = SMatrix<f64, NX, NX>;
+type Gamma = SMatrix<f64, NX, NU>;
+
+/// Fixed physical constants of one unit (the `fixed` parameters), shaft already doubled for a
+/// one-motor axle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Physics {
+    /// rotor inertia, kg m²
+    pub j: f64,
+    /// torque time constant, s
+    pub tc: f64,
+    /// transmission ratio
+    pub ratio: f64,
+    /// shaft stiffness, N m/rad
+    pub k: f64,
+    /// shaft damping, N m s/rad
+    pub b: f64,
+}
+
+impl Physics {
+    /// The unit of axle `a`; `shafts` = 2 for a one-motor axle (two shafts in parallel), else 1.
+    pub fn of_axle(a: &AxleParams, shafts: f64) -> Self {
+        Physics {
+            j: a.motor.j,
+            tc: a.motor.tc,
+            ratio: a.trans_ratio,
+            k: shafts * a.shaft.stiffness,
+            b: shafts * a.shaft.damping,
+        }
+    }
+
+    /// Continuous-time matrices (A, B).
+    pub fn continuous(&self) -> (Phi, Gamma) {
+        let Physics { j, tc, ratio: i, k, b } = *self;
+        let (a_t, b_t) = motor::torque_response(&crate::model::vars::MotorParams { tc, ..Default::default() });
+        let mut a = Phi::zeros();
+        let mut bm = Gamma::zeros();
+        a[(0, 0)] = a_t;
+        bm[(0, 0)] = b_t;
+        // ω_m row: (T − T_s/i)/J with T_s = kφ + b(ω_m/i − ω_w)
+        a[(1, 0)] = 1.0 / j;
+        a[(1, 1)] = -b / (i * i * j);
+        a[(1, 2)] = -k / (i * j);
+        bm[(1, 1)] = b / (i * j);
+        // φ row
+        a[(2, 1)] = 1.0 / i;
+        bm[(2, 1)] = -1.0;
+        // ∫T_s row
+        a[(3, 1)] = b / i;
+        a[(3, 2)] = k;
+        bm[(3, 1)] = -b;
+        // ∫T_EM row
+        a[(4, 0)] = 1.0;
+        (a, bm)
+    }
+
+    /// Exact zero-order-hold discretization over `h` seconds: x⁺ = Φ x + Γ u.
+    pub fn discretize(&self, h: f64) -> Discrete {
+        let (a, b) = self.continuous();
+        let mut m = SMatrix::<f64, NA, NA>::zeros();
+        m.fixed_view_mut::<NX, NX>(0, 0).copy_from(&(a * h));
+        m.fixed_view_mut::<NX, NU>(0, NX).copy_from(&(b * h));
+        let e = m.exp();
+        Discrete {
+            h,
+            phi: e.fixed_view::<NX, NX>(0, 0).into_owned(),
+            gamma: e.fixed_view::<NX, NU>(0, NX).into_owned(),
+        }
+    }
+
+    /// Shaft torque for state `x` and wheel speed `w_w`.
+    pub fn shaft_torque(&self, x: &State, w_w: f64) -> f64 {
+        driveshaft::torque(self.k, self.b, x[2], transmission::output_speed(self.ratio, x[1]), w_w)
+    }
+
+    /// Rotor acceleration, rad/s².
+    pub fn rotor_accel(&self, x: &State, w_w: f64) -> f64 {
+        (x[0] - transmission::input_torque(self.ratio, self.shaft_torque(x, w_w))) / self.j
+    }
+
+    /// Torque this unit exerts on the body about y: minus the torque it sends into the shaft and
+    /// minus the rate of change of the rotor's angular momentum (rotor axis parallel to the wheel
+    /// axis, turning the same way as the wheels).
+    pub fn body_torque(&self, x: &State, w_w: f64) -> f64 {
+        -(self.shaft_torque(x, w_w) + self.j * self.rotor_accel(x, w_w))
+    }
+}
+
+/// One exact discretization.
+#[derive(Clone, Copy, Debug)]
+pub struct Discrete {
+    pub h: f64,
+    phi: Phi,
+    gamma: Gamma,
+}
+
+impl Discrete {
+    /// x⁺ = Φ x + Γ [t_cmd, w_w].
+    pub fn apply(&self, x: &State, t_cmd: f64, w_w: f64) -> State {
+        self.phi * x + self.gamma * SVector::<f64, NU>::new(t_cmd, w_w)
+    }
+}
+
+/// A drive unit with its state, its held torque command and cached discretizations.
+#[derive(Clone, Debug)]
+pub struct DriveUnit {
+    pub physics: Physics,
+    pub x: State,
+    /// torque command at the rotor held since the last control tick, N m
+    pub cmd: f64,
+    /// discretization for a whole control tick
+    tick: Discrete,
+    /// the last other segment length used (final partial ticks repeat from step to step)
+    other: Discrete,
+}
+
+impl DriveUnit {
+    /// A unit at rest relative to the wheel: rotor at `ratio · w_wheel`, shaft untwisted.
+    pub fn new(physics: Physics, ts: f64, w_wheel: f64) -> Self {
+        let mut x = State::zeros();
+        x[1] = physics.ratio * w_wheel;
+        let tick = physics.discretize(ts);
+        DriveUnit { physics, x, cmd: 0.0, tick, other: tick }
+    }
+
+    /// Advances `h` seconds with the held command against wheel speed `w_w`. No allocation.
+    pub fn advance(&mut self, h: f64, w_w: f64) {
+        let d = if h == self.tick.h {
+            &self.tick
+        } else {
+            if h != self.other.h {
+                self.other = self.physics.discretize(h);
+            }
+            &self.other
+        };
+        self.x = d.apply(&self.x, self.cmd, w_w);
+    }
+
+    /// Rotor torque (N m) and speed (rad/s).
+    pub fn torque(&self) -> f64 {
+        self.x[0]
+    }
+    pub fn speed(&self) -> f64 {
+        self.x[1]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn unit() -> Physics {
+        Physics { j: 0.05, tc: 0.01, ratio: 9.0, k: 8000.0, b: 50.0 }
+    }
+
+    fn f(p: &Physics, x: &State, u: (f64, f64)) -> State {
+        let (a, b) = p.continuous();
+        a * x + b * SVector::<f64, 2>::new(u.0, u.1)
+    }
+
+    fn rk4(p: &Physics, x0: State, u: (f64, f64), h: f64, n: usize) -> State {
+        let dt = h / n as f64;
+        let mut x = x0;
+        for _ in 0..n {
+            let k1 = f(p, &x, u);
+            let k2 = f(p, &(x + k1 * (dt / 2.0)), u);
+            let k3 = f(p, &(x + k2 * (dt / 2.0)), u);
+            let k4 = f(p, &(x + k3 * dt), u);
+            x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0);
+        }
+        x
+    }
+
+    #[test]
+    fn motor_step_reaches_63_percent_at_tc() {
+        let p = unit();
+        let mut du = DriveUnit::new(p, 0.001, 0.0);
+        du.cmd = 200.0;
+        for _ in 0..10 {
+            du.advance(0.001, 0.0);
+        }
+        let share = du.torque() / 200.0;
+        assert!((share - 0.632_120_558_8).abs() < 0.01 * 0.632, "{share}");
+        // and exactly 1 − e⁻¹ since the lag is discretized exactly
+        assert!((share - (1.0 - (-1.0f64).exp())).abs() < 1e-12, "{share}");
+    }
+
+    #[test]
+    fn locked_wheel_oscillates_at_natural_frequency() {
+        // Rotor against a locked wheel, torque lag removed from the picture by starting with a
+        // twisted shaft and no command: J_eff φ'' + b φ' + k φ = 0, J_eff = J i².
+        let p = unit();
+        let j_eff = p.j * p.ratio * p.ratio;
+        let wn = (p.k / j_eff).sqrt();
+        let zeta = p.b / (2.0 * (p.k * j_eff).sqrt());
+        let wd = wn * (1.0 - zeta * zeta).sqrt();
+        let mut du = DriveUnit::new(p, 1e-4, 0.0);
+        du.x[2] = 0.01;
+        let mut t = 0.0;
+        let mut prev = du.x[2];
+        let mut crossings = Vec::new();
+        let mut peaks = Vec::new();
+        let mut rising = false;
+        for _ in 0..20000 {
+            du.advance(1e-4, 0.0);
+            t += 1e-4;
+            let phi = du.x[2];
+            if prev < 0.0 && phi >= 0.0 {
+                crossings.push(t - 1e-4 * phi / (phi - prev));
+            }
+            if rising && phi < prev && prev > 0.0 {
+                peaks.push(prev);
+            }
+            rising = phi > prev;
+            prev = phi;
+        }
+        let period = (crossings[4] - crossings[1]) / 3.0;
+        let wd_meas = 2.0 * std::f64::consts::PI / period;
+        assert!((wd_meas / wd - 1.0).abs() < 0.02, "ωd {wd_meas} vs {wd}");
+        let delta = (peaks[1] / peaks[2]).ln();
+        let zeta_meas = delta / (4.0 * std::f64::consts::PI * std::f64::consts::PI + delta * delta).sqrt();
+        assert!((zeta_meas / zeta - 1.0).abs() < 0.02, "ζ {zeta_meas} vs {zeta}");
+    }
+
+    #[test]
+    fn exact_discretization_matches_fine_rk4() {
+        let p = unit();
+        let mut x0 = State::zeros();
+        x0[0] = 50.0;
+        x0[1] = 300.0;
+        x0[2] = 0.005;
+        for h in [1e-4, 1e-3, 1e-2, 1e-1] {
+            let exact = p.discretize(h).apply(&x0, 220.0, 31.0);
+            let n = ((h / 2e-6).ceil() as usize).max(50);
+            let reference = rk4(&p, x0, (220.0, 31.0), h, n);
+            for i in 0..NX {
+                let scale = reference[i].abs().max(1e-3 * reference.amax());
+                let rel = (exact[i] - reference[i]).abs() / scale;
+                assert!(rel < 1e-6, "h {h} state {i}: {} vs {} ({rel:e})", exact[i], reference[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn one_second_steps_stay_finite_and_converge() {
+        let p = unit();
+        let d = p.discretize(1.0);
+        let mut x = State::zeros();
+        for _ in 0..10 {
+            x = d.apply(&x, 200.0, 0.0);
+            assert!(x.iter().all(|v| v.is_finite()));
+        }
+        // steady state against a locked wheel: shaft carries i·T
+        let ts = p.shaft_torque(&x, 0.0);
+        assert!((ts - 9.0 * 200.0).abs() < 1e-6, "{ts}");
+    }
+
+    #[test]
+    fn angular_momentum_balance_closes() {
+        // Over any interval: ∫(body torque) dt + ∫T_s dt + ΔL_rotor = 0, with the body torque
+        // integrated exactly from the impulse states: −(∫T_s + J Δω) where J Δω = ∫T_EM − ∫T_s/i.
+        let p = unit();
+        let mut du = DriveUnit::new(p, 1e-3, 20.0);
+        let mut max_err: f64 = 0.0;
+        for n in 0..2000 {
+            du.cmd = if n < 1000 { 240.0 } else { -150.0 };
+            let before = du.x;
+            let w_w = 20.0 + 0.01 * n as f64;
+            du.advance(1e-3, w_w);
+            let d_is = du.x[3] - before[3];
+            let d_iem = du.x[4] - before[4];
+            let d_l = p.j * (du.x[1] - before[1]);
+            // rotor: J Δω = ∫T_EM − ∫T_s / i
+            let err = (d_l - (d_iem - d_is / p.ratio)).abs() / (d_l.abs() + d_iem.abs() + 1e-12);
+            max_err = max_err.max(err);
+            // instantaneous form: body torque + T_s + J ω' = 0
+            let inst = p.body_torque(&du.x, w_w) + p.shaft_torque(&du.x, w_w) + p.j * p.rotor_accel(&du.x, w_w);
+            assert!(inst.abs() < 1e-9);
+        }
+        assert!(max_err < 1e-9, "momentum balance off by {max_err:e}");
+    }
+
+    #[test]
+    fn starts_in_equilibrium_with_a_rolling_wheel() {
+        let p = unit();
+        let mut du = DriveUnit::new(p, 1e-3, 50.0);
+        assert_eq!(p.shaft_torque(&du.x, 50.0), 0.0);
+        du.advance(1e-3, 50.0);
+        assert!(p.shaft_torque(&du.x, 50.0).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,197 @@
+//! The powertrain (report 3.4): two independent axles (no mechanical link between them), each
+//! none, one or two drive units, plus the power-limit arbitration and the battery.
+//!
+//! Per control tick, [`Powertrain::control`] turns the four wheel-torque requests into motor
+//! commands (battery arbitration, then each motor's torque/power/speed limits), held until the
+//! next tick; [`Powertrain::advance`] integrates the units exactly over a segment.
+
+pub mod axle;
+pub mod drive_unit;
+pub mod driveshaft;
+pub mod motor;
+pub mod power_limit;
+pub mod transmission;
+
+use axle::Axle;
+use power_limit::MAX_UNITS;
+
+use crate::model::vars::{AxleParams, Outputs, Params};
+
+/// Output slots of `PT.Motor.<pos>`: F, R (one motor on the axle), FL, FR, RL, RR (two).
+const SLOT_SINGLE: [usize; 2] = [0, 1];
+const SLOT_DUAL: [[usize; 2]; 2] = [[2, 3], [4, 5]];
+
+/// The drive units of both axles and the battery energy counter.
+#[derive(Clone, Debug)]
+pub struct Powertrain {
+    /// [front, rear]
+    pub axles: [Axle; 2],
+    /// J since initialization
+    pub energy: f64,
+}
+
+fn pair(w: &[f64; 4], axle: usize) -> [f64; 2] {
+    [w[2 * axle], w[2 * axle + 1]]
+}
+
+fn axle_params(p: &Params, axle: usize) -> &AxleParams {
+    if axle == 0 {
+        &p.front
+    } else {
+        &p.rear
+    }
+}
+
+impl Powertrain {
+    /// Builds the layout of `p` (validated) with every unit in equilibrium with `wheel_speed`.
+    pub fn new(p: &Params, wheel_speed: &[f64; 4]) -> Self {
+        let ts = p.ts_control;
+        Powertrain {
+            axles: [Axle::new(&p.front, ts, pair(wheel_speed, 0)), Axle::new(&p.rear, ts, pair(wheel_speed, 1))],
+            energy: 0.0,
+        }
+    }
+
+    /// Sets the held motor commands from the wheel-torque requests `req` (N m, FL FR RL RR).
+    /// Reads the tunable motor limits from `p` each tick.
+    pub fn control(&mut self, p: &Params, req: &[f64; 4], wheel_speed: &[f64; 4], p_discharge: f64, p_charge: f64) {
+        let mut p_req = [0.0; MAX_UNITS];
+        let mut n = 0;
+        for (a, axle) in self.axles.iter().enumerate() {
+            for k in 0..axle.n_motor() {
+                p_req[n] = axle.unit_request(k, pair(req, a)) * axle.unit_wheel_speed(k, pair(wheel_speed, a));
+                n += 1;
+            }
+        }
+        let lim = power_limit::arbitrate(&p_req, n, p_discharge, p_charge, p.power_limit.threshold);
+        let mut u = 0;
+        for (a, axle) in self.axles.iter_mut().enumerate() {
+            let ap = axle_params(p, a);
+            let reqs: [f64; 2] = [axle.unit_request(0, pair(req, a)), axle.unit_request(1, pair(req, a))];
+            for (k, unit) in axle.units_mut().iter_mut().enumerate() {
+                let m = &ap.motor;
+                let t_req = transmission::input_torque(unit.physics.ratio, reqs[k]);
+                unit.cmd = motor::command(
+                    m,
+                    t_req,
+                    unit.speed(),
+                    m.p_max.min(lim.motoring[u]),
+                    m.p_max.min(lim.generating[u]),
+                );
+                u += 1;
+            }
+        }
+    }
+
+    /// Integrates all units over `h` seconds against the held wheel speeds.
+    pub fn advance(&mut self, h: f64, wheel_speed: &[f64; 4]) {
+        let p0 = self.battery_power();
+        for (a, axle) in self.axles.iter_mut().enumerate() {
+            let w = pair(wheel_speed, a);
+            let ws = [axle.unit_wheel_speed(0, w), axle.unit_wheel_speed(1, w)];
+            for (k, unit) in axle.units_mut().iter_mut().enumerate() {
+                unit.advance(h, ws[k]);
+            }
+        }
+        // Trapezoidal: the power is bilinear in the state, the only non-exact quantity here.
+        self.energy += 0.5 * (p0 + self.battery_power()) * h;
+    }
+
+    /// Electrical power of all motors (lossless: T_EM · ω_m), W.
+    pub fn battery_power(&self) -> f64 {
+        self.axles.iter().flat_map(|a| a.units()).map(|u| u.torque() * u.speed()).sum()
+    }
+
+    /// Writes every powertrain output for the current state and wheel speeds.
+    pub fn outputs(&self, wheel_speed: &[f64; 4], out: &mut Outputs) {
+        out.motor_torque = [0.0; 6];
+        out.motor_speed = [0.0; 6];
+        out.body_torque = 0.0;
+        for (a, axle) in self.axles.iter().enumerate() {
+            let w = pair(wheel_speed, a);
+            let t = axle.wheel_torques(w);
+            out.wheel_torque[2 * a] = t[0];
+            out.wheel_torque[2 * a + 1] = t[1];
+            for (k, unit) in axle.units().iter().enumerate() {
+                let slot = match axle {
+                    Axle::Single(_) => SLOT_SINGLE[a],
+                    _ => SLOT_DUAL[a][k],
+                };
+                out.motor_torque[slot] = unit.torque();
+                out.motor_speed[slot] = unit.speed();
+                out.body_torque += unit.physics.body_torque(&unit.x, axle.unit_wheel_speed(k, w));
+            }
+        }
+        out.battery_power = self.battery_power();
+        out.battery_energy = self.energy;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::params::shipped;
+
+    fn run(layout: &str, req: [f64; 4], w: [f64; 4], ticks: usize) -> Outputs {
+        let v = shipped(layout).unwrap();
+        let p = &v.params;
+        let mut pt = Powertrain::new(p, &w);
+        for _ in 0..ticks {
+            pt.control(p, &req, &w, 250e3, -75e3);
+            pt.advance(p.ts_control, &w);
+        }
+        let mut o = Outputs::default();
+        pt.outputs(&w, &mut o);
+        o
+    }
+
+    #[test]
+    fn layouts_put_torque_only_on_powered_wheels() {
+        let req = [300.0, 300.0, 300.0, 300.0];
+        let w = [0.0; 4];
+        let o = run("rwd.toml", req, w, 3000);
+        assert_eq!(&o.wheel_torque[..2], &[0.0, 0.0]);
+        assert!(
+            (o.wheel_torque[2] - 300.0).abs() < 1.0 && o.wheel_torque[2] == o.wheel_torque[3],
+            "{:?}",
+            o.wheel_torque
+        );
+        let o = run("fwd.toml", req, w, 3000);
+        assert_eq!(&o.wheel_torque[2..], &[0.0, 0.0]);
+        assert!(o.wheel_torque[0] == o.wheel_torque[1] && o.wheel_torque[0] > 299.0);
+        let o = run("trimotor_1f2r.toml", [100.0, 500.0, 200.0, 400.0], w, 3000);
+        // front: one motor, equal split of the sum; rear: independent
+        assert!((o.wheel_torque[0] - 300.0).abs() < 1.0 && o.wheel_torque[0] == o.wheel_torque[1]);
+        assert!((o.wheel_torque[2] - 200.0).abs() < 1.0 && (o.wheel_torque[3] - 400.0).abs() < 1.0);
+        assert!(o.motor_torque[0] > 0.0 && o.motor_torque[4] > 0.0 && o.motor_torque[1] == 0.0);
+    }
+
+    #[test]
+    fn steady_state_reaction_torque_is_minus_the_wheel_torques() {
+        let o = run("awd_2x2.toml", [400.0, 300.0, 200.0, 100.0], [0.0; 4], 5000);
+        let sum: f64 = o.wheel_torque.iter().sum();
+        assert!((o.body_torque + sum).abs() < 1e-3, "{} vs {sum}", o.body_torque);
+    }
+
+    #[test]
+    fn battery_power_never_exceeds_the_limit_in_steady_state() {
+        // 4 motors asking 2000 N m each at 100 rad/s wheel speed: 800 kW against 250 kW.
+        let w = [100.0; 4];
+        let v = shipped("awd_2x2.toml").unwrap();
+        let p = &v.params;
+        let mut pt = Powertrain::new(p, &w);
+        let mut peak: f64 = 0.0;
+        for _ in 0..2000 {
+            pt.control(p, &[2000.0; 4], &w, 250e3, -75e3);
+            // what the controller commands never exceeds the limit at the tick's rotor speeds
+            let commanded: f64 = pt.axles.iter().flat_map(|a| a.units()).map(|u| u.cmd * u.speed()).sum();
+            assert!(commanded <= 250e3 * (1.0 + 1e-12), "{commanded}");
+            pt.advance(p.ts_control, &w);
+            peak = peak.max(pt.battery_power());
+        }
+        // The actual power may pass the limit by the rotor's speed oscillation during the torque
+        // build-up (the command is recomputed each tick): measured 0.54 %.
+        assert!(peak <= 250e3 * 1.01, "peak battery power {peak}");
+        assert!((pt.battery_power() - 250e3).abs() < 1.0, "{}", pt.battery_power());
+    }
+}

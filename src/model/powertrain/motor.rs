@@ -1,0 +1,96 @@
+//! Electric motor (report 3.4.2.1): a torque controller that limits the request to the motor's
+//! torque, power and speed capability (symmetric for motoring and generating) and an external
+//! power limit, a first-order torque response with time constant `Tc_controller`, and a rotor of
+//! inertia `J_EM` (report eq. 4: J dω/dt = T_EM − T_react).
+//!
+//! The dynamic part is linear and is assembled with the rest of the drive unit in
+//! [`super::drive_unit`]; this file holds the limits and the motor's rows of the state equations.
+
+use crate::model::vars::MotorParams;
+
+/// Motoring torque fades linearly to zero over this last share of `w_max_EM`, so the speed limit
+/// holds without torque chatter at the limit.
+pub const SPEED_FADE: f64 = 0.02;
+
+/// The torque command the motor controller applies for the request `t_req` (N m at the rotor) at
+/// rotor speed `w` (rad/s), with the power limits `p_motoring` and `p_generating` (W, ≥ 0) already
+/// combined from the motor's own `P_max_EM` and the battery arbitration.
+pub fn command(p: &MotorParams, t_req: f64, w: f64, p_motoring: f64, p_generating: f64) -> f64 {
+    if t_req == 0.0 || !t_req.is_finite() {
+        return 0.0;
+    }
+    // At standstill the mechanical power is 0 whatever the torque: count it as motoring.
+    let motoring = t_req * w >= 0.0;
+    let p_lim = if motoring { p_motoring } else { p_generating };
+    let mut lim = p.t_max;
+    // |T·ω| ≤ P without dividing by a speed that may be 0.
+    if w.abs() * lim > p_lim {
+        lim = p_lim / w.abs();
+    }
+    if motoring {
+        lim *= speed_fade(p.w_max, w.abs());
+    }
+    t_req.clamp(-lim, lim)
+}
+
+/// 1 below (1 − SPEED_FADE)·w_max, falling linearly to 0 at w_max and beyond.
+pub fn speed_fade(w_max: f64, w_abs: f64) -> f64 {
+    ((w_max - w_abs) / (SPEED_FADE * w_max)).clamp(0.0, 1.0)
+}
+
+/// d T_EM / dt = (T_cmd − T_EM) / Tc: coefficients on (T_EM, T_cmd).
+pub fn torque_response(p: &MotorParams) -> (f64, f64) {
+    (-1.0 / p.tc, 1.0 / p.tc)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn motor() -> MotorParams {
+        MotorParams { p_max: 100e3, t_max: 250.0, w_max: 1675.5, j: 0.05, tc: 0.01 }
+    }
+
+    #[test]
+    fn torque_limit_below_base_speed() {
+        let m = motor();
+        assert_eq!(command(&m, 400.0, 100.0, 100e3, 100e3), 250.0);
+        assert_eq!(command(&m, -400.0, 100.0, 100e3, 100e3), -250.0);
+        assert_eq!(command(&m, 120.0, 100.0, 100e3, 100e3), 120.0);
+    }
+
+    #[test]
+    fn power_limit_above_base_speed_both_directions() {
+        let m = motor();
+        for w in [500.0, 800.0, 1200.0, -700.0] {
+            for t in [-1000.0, 1000.0] {
+                let c = command(&m, t, w, 100e3, 60e3);
+                let p_lim = if t * w > 0.0 { 100e3 } else { 60e3 };
+                assert!((c * w).abs() <= p_lim * (1.0 + 1e-12), "T {c} at w {w}");
+                assert!((c * w).abs() >= p_lim * (1.0 - 1e-12) || w.abs() > 1600.0, "not at the limit: T {c} at w {w}");
+            }
+        }
+    }
+
+    #[test]
+    fn external_power_limit_and_standstill() {
+        let m = motor();
+        // 20 kW at 400 rad/s: 50 N m.
+        assert!((command(&m, 250.0, 400.0, 20e3, 20e3) - 50.0).abs() < 1e-12);
+        // zero power available at standstill still allows torque (no power flows)
+        assert_eq!(command(&m, 250.0, 0.0, 0.0, 0.0), 250.0);
+        assert_eq!(command(&m, f64::NAN, 10.0, 1e5, 1e5), 0.0);
+    }
+
+    #[test]
+    fn speed_limit_stops_motoring_not_generating() {
+        let m = motor();
+        assert_eq!(command(&m, 100.0, 1675.5, 100e3, 100e3), 0.0);
+        assert_eq!(command(&m, 100.0, 2000.0, 100e3, 100e3), 0.0);
+        assert!((command(&m, -50.0, 1700.0, 100e3, 100e3) + 50.0).abs() < 1e-12);
+        // halfway into the fade: half the power-limited torque
+        let w = 1675.5 * (1.0 - SPEED_FADE / 2.0);
+        let half = command(&m, 1000.0, w, 100e3, 100e3);
+        assert!((half - 0.5 * 100e3 / w).abs() < 1e-9, "{half}");
+    }
+}

@@ -1,0 +1,72 @@
+//! Power-limit arbitration (report 3.4.3). Each drive unit's requested power is its wheel-torque
+//! request times its wheel speed; when the total motoring request exceeds `PowerLimit.Threshold`
+//! of the battery discharge limit, every motoring unit is limited to its share of the request
+//! times the battery limit; likewise for regeneration with the charge limit.
+//!
+//! Interpretation (the report shows only the motoring case and says regeneration "behaves the
+//! same"): motoring and generating units are shared out separately, so a unit that regenerates
+//! never takes share from one that drives. The threshold decides only when the sharing is
+//! switched on; the shares always add up to the battery limit, so below the limit a unit is never
+//! cut, whatever the threshold.
+
+/// The most units the powertrain can have (two axles with two motors).
+pub const MAX_UNITS: usize = 4;
+
+/// Per-unit power limits (W, ≥ 0, `f64::INFINITY` = not limited by the battery).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct UnitLimits {
+    pub motoring: [f64; MAX_UNITS],
+    pub generating: [f64; MAX_UNITS],
+}
+
+/// `p_req[u]`: requested power of unit u (W, + motoring, − generating); `n` units in use;
+/// `p_discharge` > 0 and `p_charge` < 0 the battery limits.
+pub fn arbitrate(p_req: &[f64; MAX_UNITS], n: usize, p_discharge: f64, p_charge: f64, threshold: f64) -> UnitLimits {
+    let mut out = UnitLimits { motoring: [f64::INFINITY; MAX_UNITS], generating: [f64::INFINITY; MAX_UNITS] };
+    let pos: f64 = p_req[..n].iter().filter(|p| **p > 0.0).sum();
+    let neg: f64 = p_req[..n].iter().filter(|p| **p < 0.0).sum();
+    let dis = p_discharge.max(0.0);
+    let chg = (-p_charge).max(0.0);
+    let share_pos = pos > threshold * dis;
+    let share_neg = -neg > threshold * chg;
+    for (u, &p) in p_req[..n].iter().enumerate() {
+        // A unit with no share of a limited total gets none of it (it asked for nothing that way).
+        if share_pos {
+            out.motoring[u] = if p > 0.0 { p / pos * dis } else { 0.0 };
+        }
+        if share_neg {
+            out.generating[u] = if p < 0.0 { p / neg * chg } else { 0.0 };
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn below_threshold_nothing_is_limited() {
+        let l = arbitrate(&[50e3, 50e3, 0.0, 0.0], 2, 250e3, -75e3, 0.75);
+        assert!(l.motoring[..2].iter().all(|p| p.is_infinite()));
+    }
+
+    #[test]
+    fn above_threshold_shares_add_up_to_the_battery_limit() {
+        let req = [150e3, 50e3, 100e3, 0.0];
+        let l = arbitrate(&req, 3, 250e3, -75e3, 0.75);
+        let total: f64 = l.motoring[..3].iter().sum();
+        assert!((total - 250e3).abs() < 1e-6);
+        assert!((l.motoring[0] - 125e3).abs() < 1e-6);
+        assert!((l.motoring[1] - 250e3 / 6.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn regeneration_uses_the_charge_limit() {
+        let req = [-40e3, -40e3, 10e3, 0.0];
+        let l = arbitrate(&req, 3, 250e3, -20e3, 0.75);
+        assert!((l.generating[0] - 10e3).abs() < 1e-6 && (l.generating[1] - 10e3).abs() < 1e-6);
+        assert!(l.motoring[2].is_infinite());
+        assert_eq!(l.generating[2], 0.0);
+    }
+}

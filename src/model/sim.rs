@@ -1,0 +1,207 @@
+//! The model's time stepping (DESIGN §4): the controller runs on the fixed grid
+//! t0 + n·Ts_control (time is never accumulated); between grid points and communication points
+//! the powertrain integrates exactly with the commands held from the last tick. A communication
+//! step may be any length: whole ticks plus partial segments.
+//!
+//! Sampling: the controller at grid time t_n sees the inputs the host set for the step that
+//! contains t_n (a step ending exactly on t_n leaves that tick to the next step, which sees the
+//! new inputs).
+
+use super::params;
+use super::powertrain::Powertrain;
+use super::vars::Vars;
+
+/// Why a step was refused.
+#[derive(Clone, Debug, PartialEq)]
+pub enum StepError {
+    /// h not finite or not > 0
+    BadStepSize(f64),
+    /// the host's communication point is not the FMU's time
+    TimeMismatch { expected: f64, got: f64 },
+}
+
+impl std::fmt::Display for StepError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StepError::BadStepSize(h) => write!(f, "communicationStepSize = {h} must be a finite number > 0"),
+            StepError::TimeMismatch { expected, got } => {
+                write!(f, "currentCommunicationPoint = {got} s does not match the FMU's time {expected} s")
+            }
+        }
+    }
+}
+
+/// Largest difference between the host's communication point and the FMU's time that is taken as
+/// rounding in the host's time arithmetic (s).
+pub const TIME_TOLERANCE: f64 = 1e-6;
+
+/// A running instance of the model.
+#[derive(Clone, Debug)]
+pub struct Model {
+    pub vars: Vars,
+    pub powertrain: Powertrain,
+    t0: f64,
+    /// index of the next grid tick to run
+    next_tick: u64,
+    /// FMU time (end of the last step)
+    t: f64,
+    /// true while `t` is exactly a grid time whose tick already ran
+    on_grid: bool,
+    /// wheel-torque requests of the last tick (N m)
+    pub requests: [f64; 4],
+}
+
+impl Model {
+    /// Validates the parameters and builds the model at time `t0`, every drive unit in
+    /// equilibrium with the wheel speeds in `vars.inputs`.
+    pub fn new(vars: Vars, t0: f64) -> Result<Self, String> {
+        params::validate(&vars)?;
+        let powertrain = Powertrain::new(&vars.params, &vars.inputs.wheel_speed);
+        let mut m = Model { vars, powertrain, t0, next_tick: 0, t: t0, on_grid: false, requests: [0.0; 4] };
+        m.refresh_outputs();
+        Ok(m)
+    }
+
+    /// FMU time, s.
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+
+    /// Recomputes the outputs from the state and the current inputs (the wheel drive torques
+    /// depend directly on the wheel speeds through the shaft damping). No allocation.
+    pub fn refresh_outputs(&mut self) {
+        let w = self.vars.inputs.wheel_speed;
+        self.powertrain.outputs(&w, &mut self.vars.outputs);
+    }
+
+    /// One control tick at the current time.
+    fn tick(&mut self) {
+        let v = &self.vars;
+        self.requests = if v.inputs.external_request { v.inputs.torque_request } else { [0.0; 4] };
+        self.powertrain.control(
+            &v.params,
+            &self.requests,
+            &v.inputs.wheel_speed,
+            v.inputs.p_discharge,
+            v.inputs.p_charge,
+        );
+    }
+
+    /// Advances from `t` (must be the FMU's time) by `h`. No allocation.
+    pub fn do_step(&mut self, t: f64, h: f64) -> Result<(), StepError> {
+        if !(h.is_finite() && h > 0.0) {
+            return Err(StepError::BadStepSize(h));
+        }
+        if !t.is_finite() || (t - self.t).abs() > TIME_TOLERANCE {
+            return Err(StepError::TimeMismatch { expected: self.t, got: t });
+        }
+        let ts = self.vars.params.ts_control;
+        let eps = 1e-9 * ts;
+        let t_end = self.t + h;
+        let mut cur = self.t;
+        // The tick due at the end of the step is left to the next step (it samples new inputs).
+        while cur < t_end - eps {
+            let tick_time = self.t0 + self.next_tick as f64 * ts;
+            if tick_time <= cur + eps {
+                self.tick();
+                self.next_tick += 1;
+                cur = tick_time;
+                self.on_grid = true;
+                continue;
+            }
+            let w = self.vars.inputs.wheel_speed;
+            if self.on_grid && tick_time <= t_end + eps {
+                // a whole tick: the cached discretization, and the grid time itself
+                self.powertrain.advance(ts, &w);
+                cur = tick_time;
+                self.on_grid = false;
+            } else {
+                let seg_end = tick_time.min(t_end);
+                self.powertrain.advance(seg_end - cur, &w);
+                cur = seg_end;
+                self.on_grid = false;
+            }
+        }
+        // snap to the grid when the step ends on it, so time is never accumulated
+        let grid = self.t0 + self.next_tick as f64 * ts;
+        self.t = if (grid - t_end).abs() <= eps { grid } else { t_end };
+        self.refresh_outputs();
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::params::shipped;
+
+    fn model(layout: &str) -> Model {
+        let mut v = shipped(layout).unwrap();
+        v.inputs.external_request = true;
+        v.inputs.torque_request = [200.0, 200.0, 300.0, 300.0];
+        v.inputs.wheel_speed = [10.0; 4];
+        Model::new(v, 0.0).unwrap()
+    }
+
+    #[test]
+    fn time_is_grid_based_not_accumulated() {
+        let mut m = model("awd_2x2.toml");
+        for _ in 0..100_000 {
+            let t = m.time();
+            m.do_step(t, 0.001).unwrap();
+        }
+        assert_eq!(m.time(), 100.0);
+    }
+
+    #[test]
+    fn step_length_does_not_change_the_result_on_the_grid() {
+        // 1 ms steps vs 10 ms steps vs 2.5 ms steps (partial ticks), same held inputs:
+        // identical sampling, so identical up to round-off of the different segmentations.
+        let mut a = model("trimotor_1f2r.toml");
+        let mut b = model("trimotor_1f2r.toml");
+        let mut c = model("trimotor_1f2r.toml");
+        for _ in 0..1000 {
+            let t = a.time();
+            a.do_step(t, 0.001).unwrap();
+        }
+        for _ in 0..100 {
+            let t = b.time();
+            b.do_step(t, 0.01).unwrap();
+        }
+        for _ in 0..400 {
+            let t = c.time();
+            c.do_step(t, 0.0025).unwrap();
+        }
+        for i in 0..4 {
+            assert_eq!(a.vars.outputs.wheel_torque[i], b.vars.outputs.wheel_torque[i]);
+            let d = (a.vars.outputs.wheel_torque[i] - c.vars.outputs.wheel_torque[i]).abs();
+            assert!(d < 1e-9 * a.vars.outputs.wheel_torque[i].abs().max(1.0), "{d}");
+        }
+    }
+
+    #[test]
+    fn bad_steps_are_refused() {
+        let mut m = model("rwd.toml");
+        assert_eq!(m.do_step(0.0, 0.0), Err(StepError::BadStepSize(0.0)));
+        assert!(matches!(m.do_step(0.0, f64::NAN), Err(StepError::BadStepSize(_))));
+        assert!(matches!(m.do_step(0.5, 0.001), Err(StepError::TimeMismatch { .. })));
+        m.do_step(0.0, 1.0).unwrap();
+        assert!(m.vars.outputs.wheel_torque.iter().all(|t| t.is_finite()));
+    }
+
+    #[test]
+    fn repeat_runs_are_bit_identical() {
+        let run = || {
+            let mut m = model("awd_2x2.toml");
+            let mut out = Vec::new();
+            for n in 0..500 {
+                m.vars.inputs.wheel_speed = [10.0 + 0.01 * n as f64; 4];
+                let t = m.time();
+                m.do_step(t, 0.001).unwrap();
+                out.push(m.vars.outputs.clone());
+            }
+            out
+        };
+        assert_eq!(run(), run());
+    }
+}

@@ -1,0 +1,200 @@
+//! The FMI-visible variables of the model, grouped as the host sees them. The generated dispatch
+//! (`model::generated`) reads and writes these fields by value reference.
+
+/// FMI base type of a variable.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VarType {
+    Real,
+    Integer,
+    Boolean,
+    String,
+}
+
+/// FMI causality (only the ones this FMU uses).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Causality {
+    Input,
+    Output,
+    Parameter,
+}
+
+/// FMI variability (only the ones this FMU uses).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Variability {
+    Continuous,
+    Discrete,
+    Fixed,
+    Tunable,
+}
+
+/// Metadata of one variable, as declared in modelDescription.xml.
+#[derive(Debug)]
+pub struct VarInfo {
+    pub name: &'static str,
+    pub vr: u32,
+    pub ty: VarType,
+    pub causality: Causality,
+    pub variability: Variability,
+    pub unit: &'static str,
+    pub min: Option<f64>,
+    pub max: Option<f64>,
+}
+
+impl VarInfo {
+    /// Checks a numeric value against the declared type range; the message names the variable.
+    pub fn check_range(&self, x: f64) -> Result<(), String> {
+        if !x.is_finite() {
+            return Err(format!("{} = {x} rejected: not a finite number", self.name));
+        }
+        let unit = if self.unit.is_empty() || self.unit == "1" { String::new() } else { format!(" {}", self.unit) };
+        if let Some(min) = self.min {
+            if x < min {
+                return Err(format!("{} = {x}{unit} is below its minimum {min}{unit}", self.name));
+            }
+        }
+        if let Some(max) = self.max {
+            if x > max {
+                return Err(format!("{} = {x}{unit} is above its maximum {max}{unit}", self.name));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Vehicle parameters (report table 1). Units in the field docs.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct VehicleParams {
+    /// m
+    pub wheel_radius: f64,
+    /// m
+    pub wheelbase: f64,
+    /// m
+    pub track_width: f64,
+    /// kg
+    pub mass: f64,
+    /// m
+    pub h_cog: f64,
+    /// share of the mass on the front axle, 0..1
+    pub mass_f2r: f64,
+    /// kg m²
+    pub j_z: f64,
+    /// steering-wheel angle / road-wheel angle
+    pub steering_ratio: f64,
+    /// rad
+    pub max_steering_angle: f64,
+}
+
+/// Motor parameters of one axle (report table 2); motoring and generating are symmetric.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MotorParams {
+    /// W
+    pub p_max: f64,
+    /// N m
+    pub t_max: f64,
+    /// rad/s
+    pub w_max: f64,
+    /// kg m²
+    pub j: f64,
+    /// s, first-order torque response
+    pub tc: f64,
+}
+
+/// Driveshaft parameters of one axle (one shaft).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ShaftParams {
+    /// N m/rad
+    pub stiffness: f64,
+    /// N m s/rad
+    pub damping: f64,
+}
+
+/// One axle of the powertrain (report table 2).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct AxleParams {
+    /// 0, 1 (open differential) or 2 (one motor per wheel)
+    pub n_motor: i32,
+    /// motor speed / wheel-side speed
+    pub trans_ratio: f64,
+    pub motor: MotorParams,
+    pub shaft: ShaftParams,
+}
+
+/// Power-limit arbitration (report 3.4.3).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PowerLimitParams {
+    /// share of the battery limit above which the power is shared out, 0..1
+    pub threshold: f64,
+}
+
+/// Every parameter (tuning values; the runtime state lives in [`super::Model`]).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Params {
+    /// s
+    pub ts_control: f64,
+    pub external_veh_params: bool,
+    pub vehicle: VehicleParams,
+    pub front: AxleParams,
+    pub rear: AxleParams,
+    pub power_limit: PowerLimitParams,
+}
+
+/// Inputs from the host.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Inputs {
+    /// rad/s, FL FR RL RR
+    pub wheel_speed: [f64; 4],
+    /// W, > 0
+    pub p_discharge: f64,
+    /// W, < 0
+    pub p_charge: f64,
+    pub external_request: bool,
+    /// N m at the wheels, FL FR RL RR
+    pub torque_request: [f64; 4],
+    /// used instead of `Params::vehicle` when `Params::external_veh_params`
+    pub vehicle: VehicleParams,
+}
+
+/// Outputs to the host.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Outputs {
+    /// N m, FL FR RL RR
+    pub wheel_torque: [f64; 4],
+    /// N m about y
+    pub body_torque: f64,
+    /// N m, positions F R FL FR RL RR
+    pub motor_torque: [f64; 6],
+    /// rad/s, positions F R FL FR RL RR
+    pub motor_speed: [f64; 6],
+    /// W
+    pub battery_power: f64,
+    /// J
+    pub battery_energy: f64,
+}
+
+/// All FMI-visible values.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Vars {
+    pub params: Params,
+    pub inputs: Inputs,
+    pub outputs: Outputs,
+    /// name or absolute path of the parameter file applied over the defaults
+    pub params_file: String,
+}
+
+impl Vars {
+    /// Every input and parameter at its start value.
+    pub fn with_start_values() -> Self {
+        let mut v = Vars::default();
+        super::generated::set_start_values(&mut v);
+        v
+    }
+
+    /// The vehicle parameters in force: the inputs when EXTERNAL_VEH_PARAMS_FLAG is set.
+    pub fn vehicle(&self) -> &VehicleParams {
+        if self.params.external_veh_params {
+            &self.inputs.vehicle
+        } else {
+            &self.params.vehicle
+        }
+    }
+}
