@@ -445,7 +445,12 @@ fn rust_code(vars: &[Resolved], guid: &str) -> String {
         }
         let _ = writeln!(s, "    match i {{");
         for (i, r) in vars.iter().enumerate().filter(|(_, r)| r.v.ty == ty) {
-            let e = if ty == "String" { format!("v.{}.as_str()", r.v.rust) } else { format!("v.{}", r.v.rust) };
+            // Integer fields may be usize (sizes) in the model: cast; the range was checked before.
+            let e = match ty {
+                "String" => format!("v.{}.as_str()", r.v.rust),
+                "Integer" => format!("v.{} as i32", r.v.rust),
+                _ => format!("v.{}", r.v.rust),
+            };
             let _ = writeln!(s, "        {i} => {e},");
         }
         let dflt = match ty {
@@ -464,7 +469,11 @@ fn rust_code(vars: &[Resolved], guid: &str) -> String {
         let _ = writeln!(s, "pub fn set_{lower}(v: &mut Vars, i: usize, x: {rt}) {{");
         let _ = writeln!(s, "    match i {{");
         for (i, r) in vars.iter().enumerate().filter(|(_, r)| r.v.ty == ty) {
-            let e = if ty == "String" { "x.to_owned()" } else { "x" };
+            let e = match ty {
+                "String" => "x.to_owned()",
+                "Integer" => "x as _",
+                _ => "x",
+            };
             let _ = writeln!(s, "        {i} => v.{} = {e},", r.v.rust);
         }
         let _ = writeln!(s, "        _ => {{}}\n    }}\n}}");
@@ -476,7 +485,7 @@ fn rust_code(vars: &[Resolved], guid: &str) -> String {
         if let Some(st) = &r.start {
             let e = match r.v.ty.as_str() {
                 "Real" => format!("{}_f64", st),
-                "Integer" => format!("{st}_i32"),
+                "Integer" => format!("{st} as _"),
                 "Boolean" => st.clone(),
                 _ => format!("{st:?}.to_owned()"),
             };

@@ -103,6 +103,9 @@ pub struct Instance {
     params_file_c: CString,
     /// outputs must be recomputed from new inputs before the next get
     outputs_dirty: bool,
+    /// an out-of-range warning was logged for this input and no valid value came since:
+    /// a host that sets the same bad value at 1 kHz gets one line, not a thousand a second
+    warned: [bool; N_VARS],
     /// message buffer: logging allocates nothing
     buf: [u8; 2048],
 }
@@ -127,6 +130,7 @@ impl Instance {
             model: None,
             start_time: 0.0,
             outputs_dirty: false,
+            warned: [false; N_VARS],
             buf: [0; 2048],
         }
     }
@@ -271,6 +275,7 @@ impl Instance {
         self.start_time = 0.0;
         self.params_file_c = CString::new(self.vars.params_file.as_str()).unwrap_or_default();
         self.outputs_dirty = false;
+        self.warned = [false; N_VARS];
         self.state = State::Instantiated;
         Ok(FMI2_OK)
     }
@@ -389,7 +394,18 @@ impl Instance {
         }
     }
 
-    /// Checks all values first, then sets them, so a rejected call changes nothing.
+    /// Logs an out-of-range input once until a valid value arrives.
+    fn warn_input(&mut self, i: usize, valid: bool, args: std::fmt::Arguments) {
+        if valid {
+            self.warned[i] = false;
+        } else if !self.warned[i] {
+            self.warned[i] = true;
+            self.warn(args);
+        }
+    }
+
+    /// Checks all values first, then sets them, so a rejected call changes nothing. Real inputs
+    /// outside their declared range are clamped with a warning; parameters are rejected.
     pub fn set_real(&mut self, vrs: &[Fmi2ValueReference], vals: &[f64]) -> R {
         let mut status = FMI2_OK;
         for (vr, x) in vrs.iter().zip(vals) {
@@ -406,32 +422,51 @@ impl Instance {
         for (vr, x) in vrs.iter().zip(vals) {
             let i = g::index_real(*vr).unwrap_or_default();
             let info = &VARIABLES[i];
-            let clamped = x.clamp(info.min.unwrap_or(f64::MIN), info.max.unwrap_or(f64::MAX));
-            if clamped != *x {
-                let (n, lo, hi) = (info.name, info.min.unwrap_or(f64::MIN), info.max.unwrap_or(f64::MAX));
-                self.warn(format_args!("fmi2SetReal: {n} = {x} is outside [{lo}, {hi}]; clamped to {clamped}"));
-            }
+            let (lo, hi) = (info.min.unwrap_or(f64::MIN), info.max.unwrap_or(f64::MAX));
+            let clamped = x.clamp(lo, hi);
+            let n = info.name;
+            self.warn_input(
+                i,
+                clamped == *x,
+                format_args!("fmi2SetReal: {n} = {x} is outside [{lo}, {hi}]; clamped to {clamped} (logged once)"),
+            );
             self.host_set[i] = true;
             g::set_real(self.vars_for_set(), i, clamped);
         }
         Ok(status)
     }
 
+    /// Integer inputs outside their range (an invalid `Driver.DrivingMode`) keep their last valid
+    /// value with a warning; parameters are rejected.
     pub fn set_integer(&mut self, vrs: &[Fmi2ValueReference], vals: &[Fmi2Integer]) -> R {
+        let mut status = FMI2_OK;
         for (vr, x) in vrs.iter().zip(vals) {
             let i = self.index("fmi2SetInteger", VarType::Integer, *vr)?;
             let info = &VARIABLES[i];
             self.settable("fmi2SetInteger", info)?;
             if let Err(e) = info.check_range(*x as f64) {
-                return Err(self.error(format_args!("fmi2SetInteger: {e}; value kept")));
+                if info.causality != Causality::Input {
+                    return Err(self.error(format_args!("fmi2SetInteger: {e}; value kept")));
+                }
+                status = FMI2_WARNING;
             }
         }
         for (vr, x) in vrs.iter().zip(vals) {
             let i = g::index_integer(*vr).unwrap_or_default();
-            self.host_set[i] = true;
-            g::set_integer(self.vars_for_set(), i, *x);
+            let info = &VARIABLES[i];
+            let valid = info.check_range(*x as f64).is_ok();
+            let (n, last) = (info.name, g::get_integer(self.vars(), i));
+            self.warn_input(
+                i,
+                valid,
+                format_args!("fmi2SetInteger: {n} = {x} is invalid; keeping {last} (logged once)"),
+            );
+            if valid {
+                self.host_set[i] = true;
+                g::set_integer(self.vars_for_set(), i, *x);
+            }
         }
-        Ok(FMI2_OK)
+        Ok(status)
     }
 
     pub fn set_boolean(&mut self, vrs: &[Fmi2ValueReference], vals: &[Fmi2Boolean]) -> R {
@@ -558,6 +593,18 @@ mod tests {
         assert!(i.set_string(&[vr("ParamsFile")], &[c"nope.toml"]).is_err());
         assert!(i.set_string(&[vr("ParamsFile")], &[c"../etc/passwd"]).is_err());
         assert_eq!(i.vars, before);
+    }
+
+    #[test]
+    fn invalid_driving_mode_keeps_the_last_valid_one() {
+        let mut i = inst();
+        let m = vr("Driver.DrivingMode");
+        assert_eq!(i.set_integer(&[m], &[2]).ok(), Some(FMI2_OK));
+        assert_eq!(i.set_integer(&[m], &[7]).ok(), Some(FMI2_WARNING));
+        assert_eq!(i.vars.inputs.driving_mode, 2);
+        assert!(i.warned[params::find("Driver.DrivingMode").unwrap()]);
+        assert_eq!(i.set_integer(&[m], &[3]).ok(), Some(FMI2_OK));
+        assert!(!i.warned[params::find("Driver.DrivingMode").unwrap()]);
     }
 
     #[test]

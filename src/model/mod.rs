@@ -1,8 +1,10 @@
 //! The propulsion model, ignorant of FMI: variables, parameters and the step.
 
+pub mod mcu;
 pub mod params;
 pub mod powertrain;
 pub mod sim;
+pub mod torque;
 pub mod vars;
 
 pub use sim::{Model, StepError};
@@ -10,7 +12,7 @@ pub use vars::{Inputs, Outputs, Params, Vars};
 
 /// Generated from `modelDescription/variables.toml` and `params/default.toml` by build.rs:
 /// the value-reference table ([`generated::VARIABLES`]), the get/set dispatch and the start values.
-#[allow(clippy::needless_lifetimes, clippy::single_match)]
+#[allow(clippy::needless_lifetimes, clippy::single_match, clippy::unnecessary_cast)]
 pub mod generated {
     use super::vars::{Causality, VarInfo, VarType, Variability, Vars};
     include!(concat!(env!("OUT_DIR"), "/vars_generated.rs"));

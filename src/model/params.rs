@@ -115,6 +115,9 @@ pub fn validate(vars: &Vars) -> Result<(), String> {
         // Legal (a towed trailer), but almost surely a mistake: the FMU then outputs zero torque.
         return Err("PTparams.FrontAxle.N_motor and PTparams.RearAxle.N_motor are both 0: no motor at all".into());
     }
+    p.mcu.validate()?;
+    p.availability.validate()?;
+    p.split.validate()?;
     if p.vehicle.wheel_radius <= 0.0 {
         return Err(format!("VehicleParams.WheelRadius = {} must be > 0", p.vehicle.wheel_radius));
     }

@@ -7,8 +7,12 @@
 //! contains t_n (a step ending exactly on t_n leaves that tick to the next step, which sees the
 //! new inputs).
 
+use super::mcu::availability::{mean_wheel_speed_radps, torque_availability};
+use super::mcu::throttle_map::{DrivingMode, ThrottleMaps};
 use super::params;
 use super::powertrain::Powertrain;
+use super::torque::distribution::distribute;
+use super::torque::split::torque_split;
 use super::vars::Vars;
 
 /// Why a step was refused.
@@ -47,8 +51,10 @@ pub struct Model {
     t: f64,
     /// true while `t` is exactly a grid time whose tick already ran
     on_grid: bool,
-    /// wheel-torque requests of the last tick (N m)
-    pub requests: [f64; 4],
+    /// throttle maps, built once from the fixed map parameters
+    pub maps: ThrottleMaps,
+    /// the last valid driving mode
+    pub mode: DrivingMode,
 }
 
 impl Model {
@@ -57,7 +63,9 @@ impl Model {
     pub fn new(vars: Vars, t0: f64) -> Result<Self, String> {
         params::validate(&vars)?;
         let powertrain = Powertrain::new(&vars.params, &vars.inputs.wheel_speed);
-        let mut m = Model { vars, powertrain, t0, next_tick: 0, t: t0, on_grid: false, requests: [0.0; 4] };
+        let maps = ThrottleMaps::new(&vars.params.mcu)?;
+        let mode = DrivingMode::from_i32(vars.inputs.driving_mode).unwrap_or(DrivingMode::Eco);
+        let mut m = Model { vars, powertrain, t0, next_tick: 0, t: t0, on_grid: false, maps, mode };
         m.refresh_outputs();
         Ok(m)
     }
@@ -74,17 +82,38 @@ impl Model {
         self.powertrain.outputs(&w, &mut self.vars.outputs);
     }
 
-    /// One control tick at the current time.
+    /// One control tick at the current time: main control unit (throttle map, availability),
+    /// torque management (split, distribution), then the powertrain's motor commands. The chain
+    /// always runs, so its outputs are live diagnostics even with external torque requests.
     fn tick(&mut self) {
-        let v = &self.vars;
-        self.requests = if v.inputs.external_request { v.inputs.torque_request } else { [0.0; 4] };
-        self.powertrain.control(
-            &v.params,
-            &self.requests,
-            &v.inputs.wheel_speed,
-            v.inputs.p_discharge,
-            v.inputs.p_charge,
+        let v = &mut self.vars;
+        let (inp, p, out) = (&v.inputs, &v.params, &mut v.outputs);
+        if let Some(m) = DrivingMode::from_i32(inp.driving_mode) {
+            self.mode = m;
+        }
+        let accel = self.maps.lookup(self.mode, inp.gas_pedal, inp.vx * 3.6);
+        let (front_prop, front_regen) = self.powertrain.axle_availability(p, 0);
+        let (rear_prop, rear_regen) = self.powertrain.axle_availability(p, 1);
+        let avail = torque_availability(
+            accel,
+            front_prop + rear_prop,
+            front_regen + rear_regen,
+            inp.p_discharge,
+            inp.p_charge,
+            mean_wheel_speed_radps(inp.wheel_speed),
+            &p.availability,
         );
+        let n = |a: &super::vars::AxleParams| a.n_motor.max(0) as u32;
+        let f2r = torque_split(avail.torque_demand_nm, rear_prop, rear_regen, n(&p.front), n(&p.rear), &p.split);
+        out.accel_request = avail.accel_request;
+        out.torque_demand = avail.torque_demand_nm;
+        out.avail_prop = avail.avail_prop_nm;
+        out.avail_regen = avail.avail_regen_nm;
+        out.f2r_front = f2r.front;
+        out.f2r_rear = f2r.rear;
+        out.wheel_request =
+            if inp.external_request { inp.torque_request } else { distribute(avail.torque_demand_nm, f2r, 0.5, 0.5) };
+        self.powertrain.control(p, &out.wheel_request, &inp.wheel_speed, inp.p_discharge, inp.p_charge);
     }
 
     /// Advances from `t` (must be the FMU's time) by `h`. No allocation.

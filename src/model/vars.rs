@@ -136,6 +136,10 @@ pub struct Params {
     pub front: AxleParams,
     pub rear: AxleParams,
     pub power_limit: PowerLimitParams,
+    /// throttle maps (report tables 4-6)
+    pub mcu: crate::model::mcu::throttle_map::MapParams,
+    pub availability: crate::model::mcu::availability::AvailabilityParams,
+    pub split: crate::model::torque::split::SplitParams,
 }
 
 /// Inputs from the host.
@@ -152,6 +156,12 @@ pub struct Inputs {
     pub torque_request: [f64; 4],
     /// used instead of `Params::vehicle` when `Params::external_veh_params`
     pub vehicle: VehicleParams,
+    /// 0..1
+    pub gas_pedal: f64,
+    /// 1 eco, 2 sport, 3 custom
+    pub driving_mode: i32,
+    /// m/s
+    pub vx: f64,
 }
 
 /// Outputs to the host.
@@ -169,6 +179,18 @@ pub struct Outputs {
     pub battery_power: f64,
     /// J
     pub battery_energy: f64,
+    /// throttle-map output, -MaxDecel..1
+    pub accel_request: f64,
+    /// N m, total at the wheels
+    pub torque_demand: f64,
+    /// N m, >= 0
+    pub avail_prop: f64,
+    /// N m, <= 0
+    pub avail_regen: f64,
+    pub f2r_front: f64,
+    pub f2r_rear: f64,
+    /// N m, FL FR RL RR, sent to the powertrain
+    pub wheel_request: [f64; 4],
 }
 
 /// All FMI-visible values.

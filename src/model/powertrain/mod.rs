@@ -97,6 +97,21 @@ impl Powertrain {
         self.energy += 0.5 * (p0 + self.battery_power()) * h;
     }
 
+    /// Torque the motors of `axle` (0 front, 1 rear) can deliver at its wheels now, from each
+    /// motor's torque, power and speed limits at its present speed and its ratio:
+    /// (propulsion ≥ 0, regeneration ≤ 0), N m. Battery limits are applied by the caller.
+    pub fn axle_availability(&self, p: &Params, axle: usize) -> (f64, f64) {
+        const ASK: f64 = 1e12; // more than any motor gives: the limit decides
+        let m = &axle_params(p, axle).motor;
+        self.axles[axle].units().iter().fold((0.0, 0.0), |(prop, regen), u| {
+            let i = u.physics.ratio;
+            (
+                prop + motor::command(m, ASK, u.speed(), m.p_max, m.p_max) * i,
+                regen + motor::command(m, -ASK, u.speed(), m.p_max, m.p_max) * i,
+            )
+        })
+    }
+
     /// Electrical power of all motors (lossless: T_EM · ω_m), W.
     pub fn battery_power(&self) -> f64 {
         self.axles.iter().flat_map(|a| a.units()).map(|u| u.torque() * u.speed()).sum()

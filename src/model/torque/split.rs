@@ -1,0 +1,188 @@
+//! Front/rear torque split (report section 3.3.1, figures 9–11).
+//!
+//! * **Passive:** a fixed front share `T_split_F2R_passive` (report: 0.4,
+//!   i.e. 40:60 front:rear), independent of the demand.
+//! * **Active (overflow, eq. 1):** the rear axle takes the demand up to its
+//!   availability, `F2R_rear = min(T_rear_max, T_req) / T_req`, and the front
+//!   takes the rest. For regeneration (`T_req < 0`) the same rule is applied
+//!   to magnitudes with the rear *regeneration* availability, so the rear
+//!   also recovers first; this mirrors propulsion and keeps the rear-biased
+//!   character of the split. For `T_req = 0` the ratio is its limit for a
+//!   vanishing propulsion demand (rear 1 if the rear can propel at all,
+//!   otherwise front 1), so the ratio does not jump when the driver starts
+//!   pressing the pedal; no division takes place.
+//! * **Check (figure 11):** a split is only meaningful with a motor on both
+//!   axles. With motors on one axle only, that axle gets everything; with no
+//!   motor at all both ratios are 0 (nothing to drive), the only case where
+//!   they do not sum to 1.
+
+/// Tunable split parameters (report table 3).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SplitParams {
+    /// `T_split_F2R_passive` [-]: front share of the passive split, 0..1.
+    pub t_split_f2r_passive: f64,
+    /// `Dynamic_split_active` [bool]: use the active overflow split.
+    pub dynamic_split_active: bool,
+}
+
+impl SplitParams {
+    /// Checks the passive ratio is a share.
+    pub fn validate(&self) -> Result<(), String> {
+        let r = self.t_split_f2r_passive;
+        if !r.is_finite() || !(0.0..=1.0).contains(&r) {
+            return Err(format!("T_split_F2R_passive must be in [0,1], got {r}"));
+        }
+        Ok(())
+    }
+}
+
+/// Front/rear force ratios (`TM.F2R.Front`, `TM.F2R.Rear`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ForceRatios {
+    /// Share of the total demand on the front axle [-].
+    pub front: f64,
+    /// Share of the total demand on the rear axle [-].
+    pub rear: f64,
+}
+
+impl ForceRatios {
+    /// Everything on the front axle.
+    pub const FRONT_ONLY: Self = Self { front: 1.0, rear: 0.0 };
+    /// Everything on the rear axle.
+    pub const REAR_ONLY: Self = Self { front: 0.0, rear: 1.0 };
+    /// No driven axle.
+    pub const NONE: Self = Self { front: 0.0, rear: 0.0 };
+
+    /// Ratios from a rear share; front is the complement so they sum to 1.
+    fn from_rear(rear: f64) -> Self {
+        Self { front: 1.0 - rear, rear }
+    }
+}
+
+/// Active overflow split (eq. 1), rear share for `torque_demand_nm`.
+///
+/// `rear_avail_prop_nm` (≥ 0) and `rear_avail_regen_nm` (≤ 0) are the rear
+/// axle's availabilities at the wheels [N·m]; wrong signs count as 0.
+pub fn active_rear_share(torque_demand_nm: f64, rear_avail_prop_nm: f64, rear_avail_regen_nm: f64) -> f64 {
+    let t = torque_demand_nm;
+    if t > 0.0 {
+        (rear_avail_prop_nm.max(0.0).min(t) / t).clamp(0.0, 1.0)
+    } else if t < 0.0 {
+        // Magnitudes: min(|T_rear,regen|, |T_req|) / |T_req|.
+        (rear_avail_regen_nm.min(0.0).max(t) / t).clamp(0.0, 1.0)
+    } else if rear_avail_prop_nm > 0.0 {
+        1.0
+    } else {
+        0.0 // also for a NaN demand or availability
+    }
+}
+
+/// Front/rear split after the axle check.
+///
+/// `n_motor_front` / `n_motor_rear` are `PTparams.<Axle>.N_motor`.
+pub fn torque_split(
+    torque_demand_nm: f64,
+    rear_avail_prop_nm: f64,
+    rear_avail_regen_nm: f64,
+    n_motor_front: u32,
+    n_motor_rear: u32,
+    params: &SplitParams,
+) -> ForceRatios {
+    match (n_motor_front > 0, n_motor_rear > 0) {
+        (false, false) => ForceRatios::NONE,
+        (true, false) => ForceRatios::FRONT_ONLY,
+        (false, true) => ForceRatios::REAR_ONLY,
+        (true, true) if params.dynamic_split_active => {
+            ForceRatios::from_rear(active_rear_share(torque_demand_nm, rear_avail_prop_nm, rear_avail_regen_nm))
+        }
+        (true, true) => {
+            let front = params.t_split_f2r_passive;
+            ForceRatios { front, rear: 1.0 - front }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const PASSIVE: SplitParams = SplitParams { t_split_f2r_passive: 0.4, dynamic_split_active: false };
+    const ACTIVE: SplitParams = SplitParams { t_split_f2r_passive: 0.4, dynamic_split_active: true };
+
+    #[test]
+    fn passive_is_exactly_40_60() {
+        for t in [-3000.0, -1.0, -1e-9, 0.0, 1e-9, 5.0, 1500.0, 9000.0] {
+            let r = torque_split(t, 1000.0, -500.0, 1, 2, &PASSIVE);
+            assert_eq!(r.front, 0.4);
+            assert_eq!(r.rear, 0.6);
+            assert_eq!(r.front + r.rear, 1.0);
+        }
+    }
+
+    #[test]
+    fn active_rear_first_then_front_grows() {
+        let rear_max = 1000.0;
+        let mut prev_front = 0.0;
+        for k in 1..=300 {
+            let t = 10.0 * k as f64;
+            let r = torque_split(t, rear_max, -600.0, 1, 1, &ACTIVE);
+            assert!((r.front + r.rear - 1.0).abs() < 1e-15);
+            if t <= rear_max {
+                assert_eq!(r.rear, 1.0, "t={t}");
+                assert_eq!(r.front, 0.0);
+            } else {
+                // Rear delivers exactly its maximum, front the overflow.
+                assert!((r.rear * t - rear_max).abs() < 1e-9, "t={t}");
+                assert!(r.front > prev_front, "front share must grow, t={t}");
+            }
+            prev_front = r.front;
+        }
+        let r = torque_split(3000.0, rear_max, -600.0, 1, 1, &ACTIVE);
+        assert!((r.front - 2.0 / 3.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn active_regeneration_uses_rear_regen_availability() {
+        let r = torque_split(-300.0, 1000.0, -600.0, 2, 2, &ACTIVE);
+        assert_eq!(r, ForceRatios::REAR_ONLY);
+        let r = torque_split(-1500.0, 1000.0, -600.0, 2, 2, &ACTIVE);
+        assert!((r.rear - 0.4).abs() < 1e-15);
+        assert!((r.front - 0.6).abs() < 1e-15);
+    }
+
+    #[test]
+    fn active_zero_demand_has_no_division() {
+        let r = torque_split(0.0, 1000.0, -600.0, 1, 1, &ACTIVE);
+        assert_eq!(r, ForceRatios::REAR_ONLY);
+        let r = torque_split(-0.0, 1000.0, -600.0, 1, 1, &ACTIVE);
+        assert_eq!(r, ForceRatios::REAR_ONLY);
+        // Rear unavailable (e.g. derated to 0): front takes it, also at 0 demand.
+        assert_eq!(torque_split(0.0, 0.0, 0.0, 1, 1, &ACTIVE), ForceRatios::FRONT_ONLY);
+        assert_eq!(torque_split(500.0, 0.0, 0.0, 1, 1, &ACTIVE), ForceRatios::FRONT_ONLY);
+        let r = torque_split(f64::NAN, 1000.0, -600.0, 1, 1, &ACTIVE);
+        assert!(r.front.is_finite() && r.rear.is_finite() && r.front + r.rear == 1.0);
+        // Tiny demands do not blow up.
+        assert_eq!(torque_split(1e-300, 1000.0, -600.0, 1, 1, &ACTIVE), ForceRatios::REAR_ONLY);
+    }
+
+    #[test]
+    fn check_single_axle_layouts() {
+        for params in [&PASSIVE, &ACTIVE] {
+            for t in [-800.0, 0.0, 800.0, 5000.0] {
+                // RWD (report's 0 front motors), FWD, none.
+                assert_eq!(torque_split(t, 1000.0, -600.0, 0, 2, params), ForceRatios::REAR_ONLY);
+                assert_eq!(torque_split(t, 1000.0, -600.0, 0, 1, params), ForceRatios::REAR_ONLY);
+                assert_eq!(torque_split(t, 0.0, 0.0, 1, 0, params), ForceRatios::FRONT_ONLY);
+                assert_eq!(torque_split(t, 0.0, 0.0, 0, 0, params), ForceRatios::NONE);
+            }
+        }
+    }
+
+    #[test]
+    fn validate_ratio() {
+        assert!(crate::model::vars::Vars::with_start_values().params.split.validate().is_ok());
+        let bad =
+            SplitParams { t_split_f2r_passive: 1.2, ..crate::model::vars::Vars::with_start_values().params.split };
+        assert_eq!(bad.validate().unwrap_err(), "T_split_F2R_passive must be in [0,1], got 1.2");
+    }
+}
