@@ -48,6 +48,10 @@ test: setup fmu
 demo: venv fmu
 	$(PY) tests_py/demo.py
 
+# Throttle-map pictures (report figures 5 and 7), read from the FMU: out/maps/
+maps: venv fmu
+	$(PY) tests_py/maps.py
+
 clippy:
 	cargo clippy --workspace --all-targets -- -D warnings
 

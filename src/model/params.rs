@@ -86,8 +86,8 @@ pub fn validate(vars: &Vars) -> Result<(), String> {
             continue;
         }
         match info.ty {
-            VarType::Real => info.check_range(g::get_real(vars, i))?,
-            VarType::Integer => info.check_range(g::get_integer(vars, i) as f64)?,
+            VarType::Real => info.check_range(g::get_real(vars, i)).map_err(|e| e.to_string())?,
+            VarType::Integer => info.check_range(g::get_integer(vars, i) as f64).map_err(|e| e.to_string())?,
             _ => {}
         }
     }

@@ -41,23 +41,51 @@ pub struct VarInfo {
 }
 
 impl VarInfo {
-    /// Checks a numeric value against the declared type range; the message names the variable.
-    pub fn check_range(&self, x: f64) -> Result<(), String> {
-        if !x.is_finite() {
-            return Err(format!("{} = {x} rejected: not a finite number", self.name));
-        }
-        let unit = if self.unit.is_empty() || self.unit == "1" { String::new() } else { format!(" {}", self.unit) };
-        if let Some(min) = self.min {
-            if x < min {
-                return Err(format!("{} = {x}{unit} is below its minimum {min}{unit}", self.name));
+    /// Checks a numeric value against the declared type range. The error formats lazily, so a
+    /// rejected value costs no allocation (it is logged through a fixed buffer).
+    pub fn check_range(&'static self, x: f64) -> Result<(), RangeError> {
+        let kind = if !x.is_finite() {
+            RangeKind::NotFinite
+        } else if self.min.is_some_and(|m| x < m) {
+            RangeKind::Below
+        } else if self.max.is_some_and(|m| x > m) {
+            RangeKind::Above
+        } else {
+            return Ok(());
+        };
+        Err(RangeError { info: self, x, kind })
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RangeKind {
+    NotFinite,
+    Below,
+    Above,
+}
+
+/// A value outside its variable's declared range; the message names the variable.
+#[derive(Clone, Copy, Debug)]
+pub struct RangeError {
+    pub info: &'static VarInfo,
+    pub x: f64,
+    pub kind: RangeKind,
+}
+
+impl std::fmt::Display for RangeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (n, x, u) = (self.info.name, self.x, self.info.unit);
+        let u = if u.is_empty() || u == "1" { "" } else { u };
+        let sp = if u.is_empty() { "" } else { " " };
+        match self.kind {
+            RangeKind::NotFinite => write!(f, "{n} = {x} rejected: not a finite number"),
+            RangeKind::Below => {
+                write!(f, "{n} = {x}{sp}{u} is below its minimum {}{sp}{u}", self.info.min.unwrap_or(0.0))
+            }
+            RangeKind::Above => {
+                write!(f, "{n} = {x}{sp}{u} is above its maximum {}{sp}{u}", self.info.max.unwrap_or(0.0))
             }
         }
-        if let Some(max) = self.max {
-            if x > max {
-                return Err(format!("{} = {x}{unit} is above its maximum {max}{unit}", self.name));
-            }
-        }
-        Ok(())
     }
 }
 
