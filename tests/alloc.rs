@@ -107,7 +107,7 @@ fn stepping_loop_allocates_nothing() {
                     *w = vx / 0.344;
                 }
                 assert_eq!(fmi2SetReal(c, inputs.as_ptr(), inputs.len(), vals.as_ptr()), FMI2_OK);
-                assert_eq!(fmi2SetInteger(c, &mode, 1, &(1 + (n / 5000 % 3) as i32)), FMI2_OK);
+                assert_eq!(fmi2SetInteger(c, &mode, 1, &(1 + n / 5000 % 3)), FMI2_OK);
                 // mostly 1 ms, sometimes 2.5 ms (a partial tick)
                 let h = if n % 1000 == 999 { 2.5e-3 } else { 1e-3 };
                 assert_eq!(fmi2DoStep(c, t, h, 1), FMI2_OK);
