@@ -483,8 +483,18 @@ impl Instance {
     }
 
     /// The only String variable is `ParamsFile`: setting it loads that file at once (only before
-    /// initialization: it is fixed), so errors surface at the call that caused them.
+    /// initialization: it is fixed), so errors surface at the call that caused them. Atomic: if
+    /// any value of the call is rejected, none is applied.
     pub fn set_string(&mut self, vrs: &[Fmi2ValueReference], vals: &[&CStr]) -> R {
+        let saved = (self.vars.clone(), self.params_file_c.clone());
+        let r = self.set_string_each(vrs, vals);
+        if r.is_err() {
+            (self.vars, self.params_file_c) = saved;
+        }
+        r
+    }
+
+    fn set_string_each(&mut self, vrs: &[Fmi2ValueReference], vals: &[&CStr]) -> R {
         for (vr, s) in vrs.iter().zip(vals) {
             let i = self.index("fmi2SetString", VarType::String, *vr)?;
             self.settable("fmi2SetString", &VARIABLES[i])?;
@@ -493,7 +503,7 @@ impl Instance {
             };
             self.load_params_file(name)?;
             g::set_string(self.vars_for_set(), i, name);
-            self.params_file_c = s.to_owned().into();
+            self.params_file_c = (*s).to_owned();
         }
         Ok(FMI2_OK)
     }

@@ -326,13 +326,15 @@ pub unsafe extern "C" fn fmi2SetString(
             let (Some(v), Some(x)) = (slice(vr, nvr), slice(value, nvr)) else {
                 return Err(i.error(format_args!("fmi2SetString: vr or value is NULL with nvr = {nvr}")));
             };
+            // ParamsFile is fixed: this runs before initialization only, so collecting is fine.
+            let mut strs = Vec::with_capacity(x.len());
             for (k, p) in x.iter().enumerate() {
-                let Some(s) = cstr(*p) else {
-                    return Err(i.error(format_args!("fmi2SetString: value {k} is NULL")));
-                };
-                i.set_string(&v[k..k + 1], &[s])?;
+                match cstr(*p) {
+                    Some(s) => strs.push(s),
+                    None => return Err(i.error(format_args!("fmi2SetString: value {k} is NULL"))),
+                }
             }
-            Ok(FMI2_OK)
+            i.set_string(v, &strs)
         })
     }
 }

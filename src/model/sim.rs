@@ -113,7 +113,7 @@ impl Model {
         out.f2r_rear = f2r.rear;
         out.wheel_request =
             if inp.external_request { inp.torque_request } else { distribute(avail.torque_demand_nm, f2r, 0.5, 0.5) };
-        self.powertrain.control(p, &out.wheel_request, &inp.wheel_speed, inp.p_discharge, inp.p_charge);
+        self.powertrain.control(p, &out.wheel_request, inp.p_discharge, inp.p_charge);
     }
 
     /// Advances from `t` (must be the FMU's time) by `h`. No allocation.

@@ -54,12 +54,16 @@ impl Powertrain {
 
     /// Sets the held motor commands from the wheel-torque requests `req` (N m, FL FR RL RR).
     /// Reads the tunable motor limits from `p` each tick.
-    pub fn control(&mut self, p: &Params, req: &[f64; 4], wheel_speed: &[f64; 4], p_discharge: f64, p_charge: f64) {
+    pub fn control(&mut self, p: &Params, req: &[f64; 4], p_discharge: f64, p_charge: f64) {
+        // Requested power per unit: what the motor would deliver of its request on its own
+        // limits, so a share of the battery limit that a motor could not use is not lost.
         let mut p_req = [0.0; MAX_UNITS];
         let mut n = 0;
         for (a, axle) in self.axles.iter().enumerate() {
-            for k in 0..axle.n_motor() {
-                p_req[n] = axle.unit_request(k, pair(req, a)) * axle.unit_wheel_speed(k, pair(wheel_speed, a));
+            let m = &axle_params(p, a).motor;
+            for (k, unit) in axle.units().iter().enumerate() {
+                let t_req = transmission::input_torque(unit.physics.ratio, axle.unit_request(k, pair(req, a)));
+                p_req[n] = motor::command(m, t_req, unit.speed(), m.p_max, m.p_max) * unit.speed();
                 n += 1;
             }
         }
@@ -152,7 +156,7 @@ mod tests {
         let p = &v.params;
         let mut pt = Powertrain::new(p, &w);
         for _ in 0..ticks {
-            pt.control(p, &req, &w, 250e3, -75e3);
+            pt.control(p, &req, 250e3, -75e3);
             pt.advance(p.ts_control, &w);
         }
         let mut o = Outputs::default();
@@ -189,6 +193,21 @@ mod tests {
     }
 
     #[test]
+    fn regression_trimotor_uses_the_whole_battery_limit() {
+        // Shares by raw request gave the front motor 125 kW of which it could use 100 kW:
+        // 225 kW in all. Shares by what each motor can deliver give 250 kW.
+        let w = [100.0; 4];
+        let v = shipped("trimotor_1f2r.toml").unwrap();
+        let p = &v.params;
+        let mut pt = Powertrain::new(p, &w);
+        for _ in 0..3000 {
+            pt.control(p, &[2000.0; 4], 250e3, -75e3);
+            pt.advance(p.ts_control, &w);
+        }
+        assert!((pt.battery_power() - 250e3).abs() < 1.0, "{}", pt.battery_power());
+    }
+
+    #[test]
     fn battery_power_never_exceeds_the_limit_in_steady_state() {
         // 4 motors asking 2000 N m each at 100 rad/s wheel speed: 800 kW against 250 kW.
         let w = [100.0; 4];
@@ -197,7 +216,7 @@ mod tests {
         let mut pt = Powertrain::new(p, &w);
         let mut peak: f64 = 0.0;
         for _ in 0..2000 {
-            pt.control(p, &[2000.0; 4], &w, 250e3, -75e3);
+            pt.control(p, &[2000.0; 4], 250e3, -75e3);
             // what the controller commands never exceeds the limit at the tick's rotor speeds
             let commanded: f64 = pt.axles.iter().flat_map(|a| a.units()).map(|u| u.cmd * u.speed()).sum();
             assert!(commanded <= 250e3 * (1.0 + 1e-12), "{commanded}");

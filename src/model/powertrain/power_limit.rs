@@ -1,5 +1,5 @@
-//! Power-limit arbitration (report 3.4.3). Each drive unit's requested power is its wheel-torque
-//! request times its wheel speed; when the total motoring request exceeds `PowerLimit.Threshold`
+//! Power-limit arbitration (report 3.4.3). Each drive unit's requested power is its torque
+//! request, as far as the motor's own limits let it through, times its speed; when the total motoring request exceeds `PowerLimit.Threshold`
 //! of the battery discharge limit, every motoring unit is limited to its share of the request
 //! times the battery limit; likewise for regeneration with the charge limit.
 //!
