@@ -47,12 +47,14 @@ fn packaged_fmu_matches_in_process_model() {
     let (req0, w0) = inputs(0.0);
     inst.set_real(&w_vr, &w0).unwrap();
     inst.set_real(&r_vr, &req0).unwrap();
+    inst.set_boolean(&[vr("TorqueRequest.External")], &[1]).unwrap();
     inst.enter_initialization_mode().unwrap();
     inst.exit_initialization_mode().unwrap();
 
     let mut vars = params::shipped("trimotor_1f2r.toml").unwrap();
     vars.inputs.wheel_speed = w0;
     vars.inputs.torque_request = req0;
+    vars.inputs.external_request = true;
     let mut model = Model::new(vars, 0.0).unwrap();
 
     let out_names = [

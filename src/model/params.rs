@@ -118,6 +118,9 @@ pub fn validate(vars: &Vars) -> Result<(), String> {
     p.mcu.validate()?;
     p.availability.validate()?;
     p.split.validate()?;
+    p.vectoring.validate()?;
+    p.slip.validate()?;
+    p.arbitration.validate()?;
     if p.vehicle.wheel_radius <= 0.0 {
         return Err(format!("VehicleParams.WheelRadius = {} must be > 0", p.vehicle.wheel_radius));
     }

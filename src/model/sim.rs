@@ -11,8 +11,11 @@ use super::mcu::availability::{mean_wheel_speed_radps, torque_availability};
 use super::mcu::throttle_map::{DrivingMode, ThrottleMaps};
 use super::params;
 use super::powertrain::Powertrain;
+use super::torque::arbitration::Arbitration;
 use super::torque::distribution::distribute;
+use super::torque::slip_control::{SlipControl, SlipInputs};
 use super::torque::split::torque_split;
+use super::torque::vectoring::{torque_vectoring, VectoringScale};
 use super::vars::Vars;
 
 /// Why a step was refused.
@@ -55,6 +58,10 @@ pub struct Model {
     pub maps: ThrottleMaps,
     /// the last valid driving mode
     pub mode: DrivingMode,
+    /// slip controllers (PID state per wheel)
+    pub slip_control: SlipControl,
+    /// arbitration smoothing state
+    pub arbitration: Arbitration,
 }
 
 impl Model {
@@ -65,7 +72,18 @@ impl Model {
         let powertrain = Powertrain::new(&vars.params, &vars.inputs.wheel_speed);
         let maps = ThrottleMaps::new(&vars.params.mcu)?;
         let mode = DrivingMode::from_i32(vars.inputs.driving_mode).unwrap_or(DrivingMode::Eco);
-        let mut m = Model { vars, powertrain, t0, next_tick: 0, t: t0, on_grid: false, maps, mode };
+        let mut m = Model {
+            vars,
+            powertrain,
+            t0,
+            next_tick: 0,
+            t: t0,
+            on_grid: false,
+            maps,
+            mode,
+            slip_control: SlipControl::default(),
+            arbitration: Arbitration::default(),
+        };
         m.refresh_outputs();
         Ok(m)
     }
@@ -83,14 +101,18 @@ impl Model {
     }
 
     /// One control tick at the current time: main control unit (throttle map, availability),
-    /// torque management (split, distribution), then the powertrain's motor commands. The chain
-    /// always runs, so its outputs are live diagnostics even with external torque requests.
+    /// torque management (split, vectoring, distribution, slip control, arbitration), then the
+    /// powertrain's motor commands. The chain always runs, so its outputs are live diagnostics
+    /// even with external torque requests (which then go to the powertrain unsmoothed).
     fn tick(&mut self) {
         let v = &mut self.vars;
+        let veh = if v.params.external_veh_params { &v.inputs.vehicle } else { &v.params.vehicle };
         let (inp, p, out) = (&v.inputs, &v.params, &mut v.outputs);
+        let ts = p.ts_control;
         if let Some(m) = DrivingMode::from_i32(inp.driving_mode) {
             self.mode = m;
         }
+        // main control unit
         let accel = self.maps.lookup(self.mode, inp.gas_pedal, inp.vx * 3.6);
         let (front_prop, front_regen) = self.powertrain.axle_availability(p, 0);
         let (rear_prop, rear_regen) = self.powertrain.axle_availability(p, 1);
@@ -103,16 +125,42 @@ impl Model {
             mean_wheel_speed_radps(inp.wheel_speed),
             &p.availability,
         );
-        let n = |a: &super::vars::AxleParams| a.n_motor.max(0) as u32;
-        let f2r = torque_split(avail.torque_demand_nm, rear_prop, rear_regen, n(&p.front), n(&p.rear), &p.split);
+        // torque management
+        let n_motor = [p.front.n_motor.max(0) as u32, p.rear.n_motor.max(0) as u32];
+        let demand = avail.torque_demand_nm;
+        let f2r = torque_split(demand, rear_prop, rear_regen, n_motor[0], n_motor[1], &p.split);
+        let scale = VectoringScale {
+            steering_ratio: veh.steering_ratio,
+            max_steering_angle_rad: veh.max_steering_angle,
+            max_speed_kmh: p.mcu.max_speed_kmh,
+        };
+        let l2r = torque_vectoring(inp.steering_wheel_angle, inp.vx, n_motor[0], n_motor[1], &scale, &p.vectoring);
+        let distributed = distribute(demand, f2r, l2r.front, l2r.rear);
+        let sc = self.slip_control.step(
+            &SlipInputs {
+                wheel_speed_radps: inp.wheel_speed,
+                vx_mps: inp.vx,
+                wheel_radius_m: veh.wheel_radius,
+                pedal: inp.gas_pedal,
+                request_nm: distributed,
+            },
+            n_motor,
+            &p.slip,
+            ts,
+        );
+        let arbitrated = self.arbitration.step(&distributed, &sc.torque_nm, ts, &p.arbitration);
+
         out.accel_request = avail.accel_request;
-        out.torque_demand = avail.torque_demand_nm;
+        out.torque_demand = demand;
         out.avail_prop = avail.avail_prop_nm;
         out.avail_regen = avail.avail_regen_nm;
         out.f2r_front = f2r.front;
         out.f2r_rear = f2r.rear;
-        out.wheel_request =
-            if inp.external_request { inp.torque_request } else { distribute(avail.torque_demand_nm, f2r, 0.5, 0.5) };
+        out.l2r_front = l2r.front;
+        out.l2r_rear = l2r.rear;
+        out.slip = sc.slip;
+        out.slip_control = sc.torque_nm;
+        out.wheel_request = if inp.external_request { inp.torque_request } else { arbitrated };
         self.powertrain.control(p, &out.wheel_request, inp.p_discharge, inp.p_charge);
     }
 

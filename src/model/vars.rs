@@ -168,6 +168,9 @@ pub struct Params {
     pub mcu: crate::model::mcu::throttle_map::MapParams,
     pub availability: crate::model::mcu::availability::AvailabilityParams,
     pub split: crate::model::torque::split::SplitParams,
+    pub vectoring: crate::model::torque::vectoring::VectoringParams,
+    pub slip: crate::model::torque::slip_control::SlipControlParams,
+    pub arbitration: crate::model::torque::arbitration::ArbitrationParams,
 }
 
 /// Inputs from the host.
@@ -190,6 +193,10 @@ pub struct Inputs {
     pub driving_mode: i32,
     /// m/s
     pub vx: f64,
+    /// rad, + left
+    pub steering_wheel_angle: f64,
+    /// rad/s, + left (not used by C2.0)
+    pub yaw_rate: f64,
 }
 
 /// Outputs to the host.
@@ -219,6 +226,12 @@ pub struct Outputs {
     pub f2r_rear: f64,
     /// N m, FL FR RL RR, sent to the powertrain
     pub wheel_request: [f64; 4],
+    pub l2r_front: f64,
+    pub l2r_rear: f64,
+    /// FL FR RL RR
+    pub slip: [f64; 4],
+    /// N m, -1 when inactive
+    pub slip_control: [f64; 4],
 }
 
 /// All FMI-visible values.

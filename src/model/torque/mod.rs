@@ -1,5 +1,8 @@
-//! Torque management (report section 3.3): front/rear split and the
-//! per-wheel distribution of the total demand.
+//! Torque management (report section 3.3): front/rear split, torque vectoring, the per-wheel
+//! distribution of the total demand, slip control and the arbitration between them.
 
+pub mod arbitration;
 pub mod distribution;
+pub mod slip_control;
 pub mod split;
+pub mod vectoring;

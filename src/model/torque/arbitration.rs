@@ -1,0 +1,255 @@
+//! Arbitration (report section 3.3.4, eq. 3, figures 18–19): per wheel,
+//! the slip controller's torque where it is active, the distributed torque
+//! otherwise, then a first-order smoothing.
+//!
+//! # Interpretation of section 3.3.4
+//! * **Selection.** The report's sentence has "torque distribution" in both
+//!   branches; the intent (figure 18 and section 3.3.3) is: the slip
+//!   controller's output replaces the distributed torque whenever it is not
+//!   the inactive value −1. Any negative controller output (and NaN) counts
+//!   as inactive, since an active controller only outputs torques in
+//!   `[0, request]`. The selected torque is `min(T_sc, T_dist)`: the slip
+//!   controller may only take torque away, so in traction the selected torque
+//!   never exceeds the driver's distributed request, and in regeneration
+//!   (`T_dist < 0`) the minimum is the regeneration torque itself, so no
+//!   torque of the wrong sign can be selected.
+//! * **Smoothing.** Eq. 3, `1/(τs + 1)` with `τ` = `Arbitration.Tau`
+//!   (report: 0.1 s), discretized exactly for an input held over the tick
+//!   (zero-order hold): `y += (1 − e^(−dt/τ))·(u − y)`, so the step response
+//!   reaches 63.2 % at exactly `τ` for any tick, and the filter is stable
+//!   for any `dt`. `τ = 0` passes the selection through unchanged. The
+//!   smoothed torque follows a falling request with the filter's lag, so
+//!   during such a transient it lies above the request (and passes through
+//!   zero when the demand changes sign): that is the smoothing the report
+//!   asks for, not a selection error.
+//! * The filter starts at 0 N·m (the drive units start without torque);
+//!   [`Arbitration::reset`] sets another start.
+
+/// Tunable arbitration parameters (report section 3.3.4).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ArbitrationParams {
+    /// `Arbitration.Tau` [s]: smoothing time constant; 0 = no smoothing (report: 0.1 s).
+    pub tau_s: f64,
+}
+
+impl ArbitrationParams {
+    /// Checks the time constant; the message uses its FMI name.
+    pub fn validate(&self) -> Result<(), String> {
+        let t = self.tau_s;
+        if !t.is_finite() || t < 0.0 {
+            return Err(format!("Arbitration.Tau must be ≥ 0 s, got {t}"));
+        }
+        Ok(())
+    }
+}
+
+/// Selected torque of one wheel [N·m]: the slip controller's `sc_nm` where
+/// it is active (≥ 0), never above the distributed `distributed_nm`.
+pub fn select(distributed_nm: f64, sc_nm: f64) -> f64 {
+    if sc_nm >= 0.0 {
+        sc_nm.min(distributed_nm)
+    } else {
+        distributed_nm
+    }
+}
+
+/// [`select`] for the four wheels (FL, FR, RL, RR).
+pub fn arbitrate(distributed_nm: &[f64; 4], sc_nm: &[f64; 4]) -> [f64; 4] {
+    std::array::from_fn(|i| select(distributed_nm[i], sc_nm[i]))
+}
+
+/// Exact discrete gain `1 − e^(−dt/τ)` of the smoothing [-] for a tick
+/// `dt_s` [s] and time constant `tau_s` [s]; 1 for `τ = 0`, 0 for `dt ≤ 0`.
+pub fn smoothing_gain(dt_s: f64, tau_s: f64) -> f64 {
+    if tau_s.is_nan() || tau_s <= 0.0 {
+        return 1.0;
+    }
+    if dt_s.is_nan() || dt_s <= 0.0 {
+        return 0.0;
+    }
+    // −expm1(−x) is accurate for the small dt/τ of a 1 ms tick.
+    -(-dt_s / tau_s).exp_m1()
+}
+
+/// Smoothing state: the four arbitrated wheel torques [N·m].
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Arbitration {
+    y_nm: [f64; 4],
+}
+
+impl Arbitration {
+    /// Current smoothed torques [N·m] (FL, FR, RL, RR).
+    pub fn output(&self) -> [f64; 4] {
+        self.y_nm
+    }
+
+    /// Restarts the filter at `y_nm` [N·m].
+    pub fn reset(&mut self, y_nm: [f64; 4]) {
+        self.y_nm = y_nm;
+    }
+
+    /// One control tick of `dt_s` [s]: selection, then smoothing. Returns
+    /// the per-wheel torque requests to the drive units [N·m].
+    pub fn step(
+        &mut self,
+        distributed_nm: &[f64; 4],
+        sc_nm: &[f64; 4],
+        dt_s: f64,
+        params: &ArbitrationParams,
+    ) -> [f64; 4] {
+        let u = arbitrate(distributed_nm, sc_nm);
+        let a = smoothing_gain(dt_s, params.tau_s);
+        for (y, u) in self.y_nm.iter_mut().zip(u) {
+            *y = if a >= 1.0 { u } else { *y + a * (u - *y) };
+            if !y.is_finite() {
+                // A NaN request must not poison the filter for ever.
+                *y = 0.0;
+            }
+        }
+        self.y_nm
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Report eq. 3: τ = 0.1 s.
+    fn report_params() -> ArbitrationParams {
+        ArbitrationParams { tau_s: 0.1 }
+    }
+
+    const INACTIVE: [f64; 4] = [-1.0; 4];
+
+    /// Time [s] at which the step response from 0 to 1 first reaches 1 − e⁻¹,
+    /// linearly interpolated between ticks.
+    fn time_constant(tau: f64, dt: f64) -> f64 {
+        let p = ArbitrationParams { tau_s: tau };
+        let mut arb = Arbitration::default();
+        let target = 1.0 - (-1f64).exp();
+        let (mut t, mut prev) = (0.0, 0.0);
+        loop {
+            let y = arb.step(&[1.0; 4], &INACTIVE, dt, &p)[0];
+            let t_next = t + dt;
+            if y >= target {
+                return t + dt * (target - prev) / (y - prev);
+            }
+            (t, prev) = (t_next, y);
+        }
+    }
+
+    #[test]
+    fn measured_time_constant_is_tau() {
+        let tau = time_constant(0.1, 1e-3);
+        assert!((tau - 0.1).abs() < 0.001, "measured τ = {tau}");
+        println!("measured τ = {tau:.6} s (τ = 0.1 s, dt = 1 ms)");
+        // Exact discretization: right at the 100th tick, also for other τ and ticks.
+        for (tau, dt) in [(0.1, 5e-4), (0.05, 1e-3), (0.3, 2e-3), (0.1, 0.01)] {
+            let m = time_constant(tau, dt);
+            assert!((m - tau).abs() < 0.01 * tau, "τ {tau} dt {dt}: {m}");
+        }
+        let mut arb = Arbitration::default();
+        let mut y = 0.0;
+        for _ in 0..100 {
+            y = arb.step(&[1.0; 4], &INACTIVE, 1e-3, &report_params())[0];
+        }
+        assert!((y - (1.0 - (-1f64).exp())).abs() < 1e-12, "{y}");
+    }
+
+    #[test]
+    fn zero_tau_passes_through() {
+        let p = ArbitrationParams { tau_s: 0.0 };
+        let mut arb = Arbitration::default();
+        assert_eq!(arb.step(&[100.0, -50.0, 3.0, 0.0], &INACTIVE, 1e-3, &p), [100.0, -50.0, 3.0, 0.0]);
+        assert_eq!(arb.step(&[100.0, 50.0, 300.0, 10.0], &[20.0, -1.0, 0.0, 400.0], 1e-3, &p), [20.0, 50.0, 0.0, 10.0]);
+    }
+
+    #[test]
+    fn inactive_slip_control_passes_distributed_torque() {
+        let d = [250.0, 180.0, -90.0, 0.0];
+        assert_eq!(arbitrate(&d, &INACTIVE), d);
+        assert_eq!(arbitrate(&d, &[f64::NAN, -5.0, -1.0, -1.0]), d);
+        // Settled smoothing converges to the distributed torques.
+        let mut arb = Arbitration::default();
+        let mut y = [0.0; 4];
+        for _ in 0..2000 {
+            y = arb.step(&d, &INACTIVE, 1e-3, &report_params());
+        }
+        for (a, b) in y.iter().zip(d) {
+            assert!((a - b).abs() < 1e-6, "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn never_above_distributed_in_traction() {
+        // Pseudo-random requests and controller outputs.
+        let mut x: u64 = 0x2545_F491_4F6C_DD1D;
+        let mut rnd = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..10_000 {
+            let d = rnd() * 2000.0;
+            let sc = if rnd() < 0.3 { -1.0 } else { rnd() * 3000.0 };
+            let s = select(d, sc);
+            assert!(s <= d && s >= 0.0, "d {d} sc {sc}: {s}");
+            if sc >= 0.0 {
+                assert_eq!(s, sc.min(d));
+            }
+        }
+        // Smoothing of a constant (or rising) traction request approaches it from below.
+        let mut arb = Arbitration::default();
+        for k in 0..3000 {
+            let d = [800.0, 400.0 + k as f64 * 0.1, 600.0, 0.0];
+            let sc = [if k > 500 { 100.0 } else { -1.0 }, -1.0, 900.0, -1.0];
+            let y = arb.step(&d, &sc, 1e-3, &report_params());
+            for i in 0..4 {
+                assert!(y[i] <= d[i], "k {k} wheel {i}: {} > {}", y[i], d[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn regeneration_keeps_its_sign() {
+        // Even a (wrongly) non-negative controller output cannot produce
+        // propulsion torque on a regenerating wheel.
+        for sc in [-1.0, 0.0, 50.0, 1e9] {
+            assert_eq!(select(-300.0, sc), -300.0);
+        }
+        let mut arb = Arbitration::default();
+        for _ in 0..1000 {
+            let y = arb.step(&[-300.0; 4], &[0.0, 10.0, -1.0, -1.0], 1e-3, &report_params());
+            assert!(y.iter().all(|&t| t <= 0.0), "{y:?}");
+        }
+    }
+
+    #[test]
+    fn gain_edge_cases() {
+        assert_eq!(smoothing_gain(1e-3, 0.0), 1.0);
+        assert_eq!(smoothing_gain(1e-3, f64::NAN), 1.0);
+        assert_eq!(smoothing_gain(0.0, 0.1), 0.0);
+        assert_eq!(smoothing_gain(-1.0, 0.1), 0.0);
+        assert!((smoothing_gain(1e-3, 0.1) - (1.0 - (-0.01f64).exp())).abs() < 1e-15);
+        // Huge tick: one step lands on the input, stable.
+        assert!((smoothing_gain(100.0, 0.1) - 1.0).abs() < 1e-15);
+        let mut arb = Arbitration::default();
+        arb.step(&[f64::NAN; 4], &INACTIVE, 1e-3, &report_params());
+        assert_eq!(arb.output(), [0.0; 4]);
+    }
+
+    #[test]
+    fn validate_names_the_parameter() {
+        assert!(report_params().validate().is_ok());
+        assert!(ArbitrationParams { tau_s: 0.0 }.validate().is_ok());
+        assert_eq!(
+            ArbitrationParams { tau_s: -0.1 }.validate().unwrap_err(),
+            "Arbitration.Tau must be ≥ 0 s, got -0.1"
+        );
+        assert_eq!(
+            ArbitrationParams { tau_s: f64::INFINITY }.validate().unwrap_err(),
+            "Arbitration.Tau must be ≥ 0 s, got inf"
+        );
+    }
+}

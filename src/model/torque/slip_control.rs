@@ -1,0 +1,669 @@
+//! Slip control (report section 3.3.3, figures 15–17 and 41–42): a PID per
+//! controlled wheel that limits the propulsion torque of a spinning wheel.
+//!
+//! # Interpretation of section 3.3.3
+//! * **Slip.** Longitudinal slip, traction positive:
+//!   `s = (ωR − vx) / max(|ωR|, |vx|, SC.MinSpeed)`. With the wheel faster
+//!   than the ground this is the usual traction slip `(ωR − vx)/ωR` ∈ [0, 1)
+//!   (1 for a wheel spinning on the spot), with the wheel slower it is the
+//!   braking slip `(ωR − vx)/vx` ∈ (−1, 0]. Below `SC.MinSpeed` the
+//!   denominator is held, so at standstill the slip is the speed difference
+//!   per `SC.MinSpeed` (0.1 = 0.1 m/s with the default 1 m/s) instead of a
+//!   division by zero, and the formula is continuous everywhere.
+//! * **Allowed slip.** `Slip_threshold + SC.MaxSlipError · pedal`, pedal
+//!   clamped to [0, 1]: the report's linear pedal-to-error map, whose limit
+//!   0.06 is reached exactly at full pedal. A driver asking for more gets a
+//!   little more slip, i.e. more of the peak of the μ-slip curve.
+//! * **PID.** The error is `e = s − s_allowed` (> 0: too much slip). The
+//!   PID output is a torque *reduction* [N·m at the wheel]:
+//!   `r = SC_p·e + I + SC_d·ds/dt`, `I = ∫ SC_i·e dt`, and the controller's
+//!   torque is `T_sc = clamp(T_req − r, 0, T_req)`, with `T_req` the
+//!   wheel's distributed request of the same tick. So the controller starts
+//!   from the driver's request at engagement and takes away what the slip
+//!   error asks for; it never adds torque, never reverses it. The
+//!   derivative acts on the measured slip (a change of the allowed slip with
+//!   the pedal does not kick it) and starts at the tick after engagement, so
+//!   a slip step does not produce a one-tick spike of `SC_d/dt`.
+//! * **Anti-windup.** Conditional integration: with the slip too high the
+//!   integral grows only up to the value that cuts the torque to exactly 0
+//!   (not at all while P and D alone already cut it), and it is always
+//!   clamped to `[0, T_req]` (a reduction beyond the request, or a negative
+//!   one, could never be applied), so recovery is not delayed by unwinding. While inactive nothing is
+//!   integrated and at release the state is reset, so each engagement starts
+//!   like a fresh controller.
+//! * **Engagement.** The controller engages on the first tick with
+//!   `s > s_allowed` (and a propulsion request, `SC_active`, a motor on the
+//!   axle) and outputs `T_sc` from that tick on. It stays engaged while it
+//!   still reduces the torque and releases, outputting the report's −1
+//!   ("inactive") and resetting its state, on the first tick on which the
+//!   slip is back within the allowed value *and* the reduction `r` has
+//!   fallen to ≤ 0 (`T_sc` would equal the request). Releasing only then
+//!   hands the wheel back without a torque step.
+//! * **Regeneration.** Braking slip control is out of scope (the report's
+//!   controller "provides the propulsion torque"): with a request ≤ 0 the
+//!   controller releases and outputs −1, so arbitration passes the
+//!   regeneration torque through unchanged. When engaged its output is in
+//!   `[0, T_req]` with `T_req > 0`, so no torque of the wrong sign appears.
+//! * **Check (figure 17).** Torques are only produced where a motor exists:
+//!   an axle without motor outputs −1 on both wheels. A two-motor axle has
+//!   one controller per wheel. On a one-motor axle (open differential, both
+//!   wheels get the same torque) one controller acts on the larger slip of
+//!   the two wheels with the mean of their requests, and both wheels get its
+//!   torque. Slip is output for every wheel regardless.
+//! * **Gains.** Units: `SC_p` N·m per unit slip, `SC_i` N·m/s, `SC_d`
+//!   N·m·s (output N·m at the wheel, input slip [-]). The defaults (8000,
+//!   40000, 200) were tuned at a 1 ms tick on a quarter car (see the tests)
+//!   with the arbitration smoothing (0.1 s) and the motor delay (10 ms) in
+//!   the loop, where the derivative's lead is what keeps the loop damped;
+//!   the derivative is unfiltered, so with noisy wheel speeds lower `SC_d`.
+//! * `SC_active = false` outputs −1 everywhere and resets every controller.
+//!   NaN slips and requests count as 0 (no engagement).
+
+/// The report's "no output" value of the slip controller (`TM.SlipControl.*`).
+pub const SC_INACTIVE: f64 = -1.0;
+
+/// Tunable slip-control parameters (report table 3 and section 3.3.3).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SlipControlParams {
+    /// `SC_active` [bool]: slip control on.
+    pub sc_active: bool,
+    /// `Slip_threshold` [-]: allowed slip at zero pedal.
+    pub slip_threshold: f64,
+    /// `SC_p` [N·m]: proportional gain, wheel torque per unit slip error.
+    pub sc_p: f64,
+    /// `SC_i` [N·m/s]: integral gain, wheel torque rate per unit slip error.
+    pub sc_i: f64,
+    /// `SC_d` [N·m·s]: derivative gain on the measured slip rate.
+    pub sc_d: f64,
+    /// `SC.MaxSlipError` [-]: slip added to the threshold at full pedal (report: 0.06).
+    pub max_slip_error: f64,
+    /// `SC.MinSpeed` [m/s]: lower bound of the slip denominator near standstill.
+    pub min_speed_mps: f64,
+}
+
+impl SlipControlParams {
+    /// Checks the parameters; the message names the first offending one by
+    /// its FMI name.
+    pub fn validate(&self) -> Result<(), String> {
+        let t = self.slip_threshold;
+        if !t.is_finite() || t <= 0.0 || t >= 1.0 {
+            // 0 would engage on any traction at all, 1 never.
+            return Err(format!("Slip_threshold must be in (0,1), got {t}"));
+        }
+        for (name, g, unit) in
+            [("SC_p", self.sc_p, " N·m"), ("SC_i", self.sc_i, " N·m/s"), ("SC_d", self.sc_d, " N·m·s")]
+        {
+            if !g.is_finite() || g < 0.0 {
+                // A negative gain would add torque to a spinning wheel.
+                return Err(format!("{name} must be ≥ 0{unit}, got {g}"));
+            }
+        }
+        let m = self.max_slip_error;
+        if !m.is_finite() || m < 0.0 || t + m >= 1.0 {
+            return Err(format!("SC.MaxSlipError must be in [0, 1 − Slip_threshold ({t})), got {m}"));
+        }
+        let v = self.min_speed_mps;
+        if !v.is_finite() || v <= 0.0 {
+            return Err(format!("SC.MinSpeed must be > 0 m/s, got {v}"));
+        }
+        Ok(())
+    }
+}
+
+/// Longitudinal slip [-], traction positive, of a wheel turning at
+/// `omega_radps` [rad/s] with radius `wheel_radius_m` [m] over ground at
+/// `vx_mps` [m/s]; the denominator is at least `min_speed_mps` [m/s].
+/// NaN gives 0.
+pub fn wheel_slip(omega_radps: f64, wheel_radius_m: f64, vx_mps: f64, min_speed_mps: f64) -> f64 {
+    let v_wheel = omega_radps * wheel_radius_m;
+    let den = v_wheel.abs().max(vx_mps.abs()).max(min_speed_mps);
+    let s = (v_wheel - vx_mps) / den;
+    if s.is_finite() {
+        s
+    } else {
+        0.0
+    }
+}
+
+/// Allowed slip [-] at accelerator `pedal` [0..1]:
+/// `Slip_threshold + SC.MaxSlipError · pedal`.
+pub fn allowed_slip(pedal: f64, params: &SlipControlParams) -> f64 {
+    let pedal = if pedal.is_nan() { 0.0 } else { pedal.clamp(0.0, 1.0) };
+    params.slip_threshold + params.max_slip_error * pedal
+}
+
+/// State of one slip PID (one wheel, or one one-motor axle).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SlipPid {
+    engaged: bool,
+    /// Integral part of the reduction [N·m], in `[0, T_req]`.
+    integral_nm: f64,
+    /// Slip of the previous engaged tick, for the derivative.
+    prev_slip: Option<f64>,
+}
+
+impl SlipPid {
+    /// Whether the controller currently limits the torque.
+    pub fn is_engaged(&self) -> bool {
+        self.engaged
+    }
+
+    /// Integral part of the torque reduction [N·m].
+    pub fn integral_nm(&self) -> f64 {
+        self.integral_nm
+    }
+
+    /// Back to the inactive state of a fresh controller.
+    pub fn reset(&mut self) {
+        *self = Self::default();
+    }
+
+    /// One control tick of `dt_s` [s]: the torque the wheel may have [N·m],
+    /// in `[0, request_nm]`, or [`SC_INACTIVE`].
+    ///
+    /// `slip` and `allowed` [-] as from [`wheel_slip`] and [`allowed_slip`];
+    /// `request_nm` is the wheel's distributed request [N·m].
+    pub fn step(&mut self, slip: f64, allowed: f64, request_nm: f64, dt_s: f64, params: &SlipControlParams) -> f64 {
+        let slip = if slip.is_nan() { 0.0 } else { slip };
+        if request_nm.is_nan() || request_nm <= 0.0 {
+            self.reset();
+            return SC_INACTIVE;
+        }
+        let e = slip - allowed;
+        if !self.engaged {
+            if e.is_nan() || e <= 0.0 {
+                return SC_INACTIVE;
+            }
+            self.reset();
+            self.engaged = true;
+        }
+        let dt = if dt_s.is_finite() && dt_s > 0.0 { dt_s } else { 0.0 };
+        let d = match self.prev_slip {
+            Some(prev) if dt > 0.0 => params.sc_d * (slip - prev) / dt,
+            _ => 0.0,
+        };
+        self.prev_slip = Some(slip);
+        let p = params.sc_p * e;
+
+        let mut integral = self.integral_nm + params.sc_i * e * dt;
+        if e > 0.0 {
+            // Conditional integration: grow only up to the integral that cuts
+            // the torque to exactly 0, never beyond (nor below where it was).
+            integral = integral.min((request_nm - p - d).max(self.integral_nm));
+        }
+        // Also keeps the integral within a request that has dropped.
+        self.integral_nm = integral.max(0.0).min(request_nm);
+
+        let reduction = p + self.integral_nm + d;
+        if e <= 0.0 && reduction <= 0.0 {
+            self.reset();
+            return SC_INACTIVE;
+        }
+        (request_nm - reduction).max(0.0).min(request_nm)
+    }
+}
+
+/// Inputs of [`SlipControl::step`]; arrays in FL, FR, RL, RR order.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SlipInputs {
+    /// `PT.W<pos>.rotv` [rad/s].
+    pub wheel_speed_radps: [f64; 4],
+    /// `Vehicle.vx` [m/s].
+    pub vx_mps: f64,
+    /// `VehicleParams.WheelRadius` [m].
+    pub wheel_radius_m: f64,
+    /// `Driver.GasPedal` [-].
+    pub pedal: f64,
+    /// Distributed per-wheel requests [N·m] (`distribution::distribute`).
+    pub request_nm: [f64; 4],
+}
+
+/// Outputs of [`SlipControl::step`]; arrays in FL, FR, RL, RR order.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SlipOutputs {
+    /// `TM.Slip.<pos>` [-].
+    pub slip: [f64; 4],
+    /// `TM.SlipControl.<pos>` [N·m], [`SC_INACTIVE`] where inactive.
+    pub torque_nm: [f64; 4],
+}
+
+/// The slip controllers of the car: one state per wheel; on a one-motor
+/// axle the left wheel's state serves the axle.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SlipControl {
+    pid: [SlipPid; 4],
+}
+
+impl SlipControl {
+    /// Controller states in FL, FR, RL, RR order.
+    pub fn pids(&self) -> &[SlipPid; 4] {
+        &self.pid
+    }
+
+    /// All controllers back to inactive.
+    pub fn reset(&mut self) {
+        self.pid.iter_mut().for_each(SlipPid::reset);
+    }
+
+    /// One control tick of `dt_s` [s]. `n_motor` is
+    /// `[PTparams.FrontAxle.N_motor, PTparams.RearAxle.N_motor]`.
+    pub fn step(
+        &mut self,
+        inputs: &SlipInputs,
+        n_motor: [u32; 2],
+        params: &SlipControlParams,
+        dt_s: f64,
+    ) -> SlipOutputs {
+        let slip =
+            inputs.wheel_speed_radps.map(|w| wheel_slip(w, inputs.wheel_radius_m, inputs.vx_mps, params.min_speed_mps));
+        let mut torque_nm = [SC_INACTIVE; 4];
+        if !params.sc_active {
+            self.reset();
+            return SlipOutputs { slip, torque_nm };
+        }
+        let allowed = allowed_slip(inputs.pedal, params);
+        let req = &inputs.request_nm;
+        for (axle, &n) in n_motor.iter().enumerate() {
+            let (l, r) = (2 * axle, 2 * axle + 1);
+            match n {
+                0 => {
+                    self.pid[l].reset();
+                    self.pid[r].reset();
+                }
+                1 => {
+                    let s = slip[l].max(slip[r]); // max ignores a NaN
+                    let t = self.pid[l].step(s, allowed, 0.5 * (req[l] + req[r]), dt_s, params);
+                    self.pid[r].reset();
+                    torque_nm[l] = t;
+                    torque_nm[r] = t;
+                }
+                _ => {
+                    for w in [l, r] {
+                        torque_nm[w] = self.pid[w].step(slip[w], allowed, req[w], dt_s, params);
+                    }
+                }
+            }
+        }
+        SlipOutputs { slip, torque_nm }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::arbitration::{Arbitration, ArbitrationParams};
+    use super::*;
+
+    /// The shipped defaults (params/default.toml) with slip control switched on.
+    fn report_params() -> SlipControlParams {
+        let p = crate::model::vars::Vars::with_start_values().params.slip;
+        assert_eq!(p.max_slip_error, 0.06, "report 3.3.3");
+        SlipControlParams { sc_active: true, ..p }
+    }
+
+    const DT: f64 = 1e-3;
+    const R: f64 = 0.344;
+    const J_WHEEL: f64 = 1.7 + 0.05 * 81.0; // kg·m², wheel + rotor J_EM·i² (i = 9)
+    const FZ: f64 = 2700.0; // N
+    const MASS: f64 = FZ / 9.81; // kg, quarter car
+    const TC_MOTOR: f64 = 0.01; // s, PTparams.*.Motor.Tc_controller
+
+    /// Magic formula `sin(C·atan(B·s))`: peak 1 at s ≈ 0.1, 0.62 at s = 1.
+    fn mu_curve(s: f64) -> f64 {
+        (1.65 * (14.0 * s).atan()).sin()
+    }
+
+    /// Quarter car: wheel + reflected drivetrain on a Pacejka-like tyre,
+    /// pushing the quarter of the vehicle mass, behind a first-order motor
+    /// torque delay.
+    struct QuarterCar {
+        omega: f64,
+        vx: f64,
+        motor_nm: f64,
+        mu: f64,
+    }
+
+    impl QuarterCar {
+        /// The plant's own slip (independent of `wheel_slip`).
+        fn slip(&self) -> f64 {
+            let vw = self.omega * R;
+            (vw - self.vx) / vw.abs().max(self.vx.abs()).max(0.1)
+        }
+
+        /// Advances one control tick with the wheel torque command `cmd_nm`
+        /// (20 explicit Euler substeps: the tyre mode is stiff at low speed).
+        fn advance(&mut self, cmd_nm: f64) {
+            let n = 20;
+            let h = DT / n as f64;
+            for _ in 0..n {
+                self.motor_nm += (cmd_nm - self.motor_nm) * h / TC_MOTOR;
+                let f = self.mu * FZ * mu_curve(self.slip());
+                self.omega += (self.motor_nm - f * R) / J_WHEEL * h;
+                self.vx += f / MASS * h;
+            }
+        }
+    }
+
+    /// One closed-loop scenario: the wheel enters a patch of friction `mu`
+    /// at `vx0` with the driver's `request_nm` already applied.
+    struct Case {
+        vx0: f64,
+        request_nm: f64,
+        pedal: f64,
+        mu: f64,
+        tau_s: f64,
+        t_end: f64,
+    }
+
+    /// The ice patch of the issue: μ 0.1, 800 N·m at the wheel, half pedal,
+    /// 18 km/h, the report's arbitration smoothing in the loop.
+    const ICE: Case = Case { vx0: 5.0, request_nm: 800.0, pedal: 0.5, mu: 0.1, tau_s: 0.1, t_end: 4.0 };
+
+    /// Slip trace (one sample per tick) and the largest torque command.
+    fn closed_loop(params: &SlipControlParams, c: &Case) -> (Vec<f64>, f64) {
+        let arb_params = ArbitrationParams { tau_s: c.tau_s };
+        let mut car = QuarterCar { omega: c.vx0 / R, vx: c.vx0, motor_nm: c.request_nm, mu: c.mu };
+        let mut sc = SlipControl::default();
+        let mut arb = Arbitration::default();
+        arb.reset([c.request_nm; 4]);
+        let (mut trace, mut max_cmd) = (Vec::new(), f64::MIN);
+        for _ in 0..(c.t_end / DT).round() as usize {
+            let inputs = SlipInputs {
+                wheel_speed_radps: [car.omega; 4],
+                vx_mps: car.vx,
+                wheel_radius_m: R,
+                pedal: c.pedal,
+                request_nm: [c.request_nm; 4],
+            };
+            let out = sc.step(&inputs, [2, 2], params, DT);
+            let cmd = arb.step(&inputs.request_nm, &out.torque_nm, DT, &arb_params)[0];
+            max_cmd = max_cmd.max(cmd);
+            car.advance(cmd);
+            trace.push(out.slip[0]);
+        }
+        (trace, max_cmd)
+    }
+
+    /// Mean and largest deviation from `target` over the last second.
+    fn settled(trace: &[f64], target: f64) -> (f64, f64) {
+        let last = &trace[trace.len() - 1000..];
+        let mean = last.iter().sum::<f64>() / last.len() as f64;
+        (mean, last.iter().fold(0.0f64, |m, &s| m.max((s - target).abs())))
+    }
+
+    #[test]
+    fn closed_loop_on_ice_settles_at_the_allowed_slip() {
+        let p = report_params();
+        let allowed = allowed_slip(ICE.pedal, &p);
+        assert!((allowed - 0.11).abs() < 1e-15);
+        let (trace, max_cmd) = closed_loop(&p, &ICE);
+        let (mean, dev) = settled(&trace, allowed);
+        let peak = trace.iter().fold(0.0f64, |m, &s| m.max(s));
+        println!("ice, SC on: settled slip {mean:.5} (max deviation {dev:.2e}), peak {peak:.3}");
+        assert!(dev < 0.002, "mean {mean}, deviation {dev}");
+        assert!(peak < 0.5, "{peak}");
+        assert!(max_cmd <= ICE.request_nm + 1e-9, "{max_cmd}");
+        // Settled within 2 s of entering the patch.
+        assert!(trace[2000..].iter().all(|s| (s - allowed).abs() < 0.01));
+
+        let off = SlipControlParams { sc_active: false, ..p };
+        let (trace, _) = closed_loop(&off, &ICE);
+        let last = trace[trace.len() - 1];
+        println!("ice, SC off: final slip {last:.4}");
+        assert!(last > 0.5 && trace[1000] > 0.5, "wheel must spin up without slip control: {last}");
+    }
+
+    #[test]
+    fn closed_loop_holds_other_conditions() {
+        // Launch from 1 m/s without smoothing, fast on μ 0.3 at full pedal,
+        // dry road with a large request, faster smoothing: all settle.
+        let p = report_params();
+        for c in [
+            Case { vx0: 1.0, tau_s: 0.0, ..ICE },
+            Case { vx0: 20.0, pedal: 1.0, mu: 0.3, ..ICE },
+            Case { pedal: 0.0, mu: 0.3, tau_s: 0.02, ..ICE },
+            Case { request_nm: 2500.0, mu: 1.0, ..ICE },
+            Case { vx0: 0.5, request_nm: 2500.0, mu: 1.0, tau_s: 0.0, ..ICE },
+        ] {
+            let allowed = allowed_slip(c.pedal, &p);
+            let (trace, max_cmd) = closed_loop(&p, &c);
+            let (mean, dev) = settled(&trace, allowed);
+            assert!(dev < 0.005, "vx0 {} μ {} τ {}: mean {mean}, deviation {dev}", c.vx0, c.mu, c.tau_s);
+            assert!(max_cmd <= c.request_nm + 1e-9);
+        }
+    }
+
+    #[test]
+    fn figures_41_42_slip_step_gives_torque_step() {
+        let p = report_params();
+        let allowed = allowed_slip(0.0, &p); // 0.08
+        let mut pid = SlipPid::default();
+        let mut out = Vec::new();
+        for k in 0..3000 {
+            let slip = if (1000..2000).contains(&k) { 0.1 } else { 0.0 };
+            out.push(pid.step(slip, allowed, 800.0, DT, &p));
+        }
+        // No slip: the report's −1.
+        assert!(out[..1000].iter().all(|&t| t == SC_INACTIVE));
+        // Step: P jumps at once, the integral is one tick old, no derivative kick.
+        let e: f64 = 0.1 - 0.08;
+        let first = 800.0 - 8000.0 * e - 40000.0 * e * DT;
+        assert!((out[1000] - first).abs() < 1e-9, "{}", out[1000]);
+        assert!((out[1000] - 639.2).abs() < 1e-9);
+        // Held slip: the integral keeps cutting, linearly, down to 0.
+        for k in 1001..2000 {
+            assert!(out[k] <= out[k - 1] && out[k] >= 0.0, "tick {k}");
+        }
+        assert!((out[1099] - (first - 40000.0 * e * 0.099)).abs() < 1e-6, "{}", out[1099]);
+        assert!(out[1999] >= 0.0 && out[1999] < 1e-9, "{}", out[1999]);
+        // Slip gone: the controller releases at once (the integral had stopped at
+        // the cut, and the falling slip's negative P and D hand the torque back).
+        assert_eq!(out[2000], SC_INACTIVE);
+        assert!(out[2000..].iter().all(|&t| t == SC_INACTIVE));
+        assert!(!pid.is_engaged() && pid.integral_nm() == 0.0);
+    }
+
+    #[test]
+    fn allowed_error_grows_with_pedal_to_0_06() {
+        let p = report_params();
+        assert_eq!(allowed_slip(0.0, &p), 0.08);
+        assert!((allowed_slip(1.0, &p) - p.slip_threshold - 0.06).abs() < 1e-15);
+        assert!((allowed_slip(0.5, &p) - 0.11).abs() < 1e-15);
+        assert!((allowed_slip(0.25, &p) - 0.095).abs() < 1e-15);
+        assert_eq!(allowed_slip(1.7, &p), allowed_slip(1.0, &p));
+        assert_eq!(allowed_slip(-0.2, &p), 0.08);
+        assert_eq!(allowed_slip(f64::NAN, &p), 0.08);
+    }
+
+    #[test]
+    fn slip_definition_is_robust_at_standstill() {
+        let v = 1.0;
+        assert_eq!(wheel_slip(0.0, R, 0.0, v), 0.0);
+        assert_eq!(wheel_slip(5.0 / R, R, 5.0, v), 0.0);
+        // Traction (ωR − vx)/ωR, braking (ωR − vx)/vx.
+        assert!((wheel_slip(5.5 / R, R, 5.0, v) - 0.5 / 5.5).abs() < 1e-15);
+        assert!((wheel_slip(4.5 / R, R, 5.0, v) + 0.1).abs() < 1e-15);
+        // Spinning on the spot: 1 once ωR ≥ SC.MinSpeed, the speed difference per 1 m/s below.
+        assert_eq!(wheel_slip(2.0 / R, R, 0.0, v), 1.0);
+        assert!((wheel_slip(0.5 / R, R, 0.0, v) - 0.5).abs() < 1e-15);
+        assert!((wheel_slip(0.05 / R, R, 0.0, v) - 0.05).abs() < 1e-15);
+        // Continuous across the minimum speed.
+        let (a, b) = (wheel_slip(0.999_999 / R, R, 0.0, v), wheel_slip(1.000_001 / R, R, 0.0, v));
+        assert!((a - b).abs() < 1e-5);
+        assert_eq!(wheel_slip(f64::NAN, R, 3.0, v), 0.0);
+        assert_eq!(wheel_slip(10.0, R, f64::NAN, v), 0.0);
+        assert_eq!(wheel_slip(0.0, R, 0.0, 0.0), 0.0); // unvalidated 0 min speed: no NaN
+    }
+
+    #[test]
+    fn integral_does_not_wind_up_while_inactive() {
+        let p = report_params();
+        let allowed = allowed_slip(0.3, &p);
+        let mut used = SlipPid::default();
+        // 2 s of traction with slip just below the allowed value.
+        for _ in 0..2000 {
+            assert_eq!(used.step(allowed - 0.01, allowed, 800.0, DT, &p), SC_INACTIVE);
+        }
+        assert_eq!(used.integral_nm(), 0.0);
+        let mut fresh = SlipPid::default();
+        for k in 0..50 {
+            let s = 0.2 + 0.001 * k as f64;
+            assert_eq!(used.step(s, allowed, 800.0, DT, &p), fresh.step(s, allowed, 800.0, DT, &p), "tick {k}");
+        }
+    }
+
+    #[test]
+    fn no_windup_while_the_torque_is_cut() {
+        let p = report_params();
+        let mut pid = SlipPid::default();
+        // Huge slip for 2 s: P alone cuts the torque to 0; the integral must not grow.
+        for _ in 0..2000 {
+            assert_eq!(pid.step(0.6, 0.1, 800.0, DT, &p), 0.0);
+        }
+        assert_eq!(pid.integral_nm(), 0.0);
+        // Moderate excess: the integral grows only until the cut is complete,
+        // and is never above the request.
+        let mut pid = SlipPid::default();
+        for _ in 0..3000 {
+            let t = pid.step(0.12, 0.1, 800.0, DT, &p);
+            assert!((0.0..=800.0).contains(&t));
+            assert!(pid.integral_nm() <= 800.0 - 8000.0 * 0.02 + 1e-9, "{}", pid.integral_nm());
+        }
+        // Recovery below the allowed slip gives the torque back without delay.
+        assert_eq!(pid.step(0.09, 0.1, 800.0, DT, &p), SC_INACTIVE);
+    }
+
+    #[test]
+    fn engagement_and_release_rules() {
+        // Without D, so that the slip steps of this test do not hand the torque
+        // back through the derivative at once.
+        let p = SlipControlParams { sc_d: 0.0, ..report_params() };
+        let mut pid = SlipPid::default();
+        // At the allowed slip exactly: not engaged.
+        assert_eq!(pid.step(0.11, 0.11, 800.0, DT, &p), SC_INACTIVE);
+        assert!(pid.step(0.13, 0.11, 800.0, DT, &p) >= 0.0);
+        for _ in 0..20 {
+            pid.step(0.13, 0.11, 800.0, DT, &p);
+        }
+        assert!(pid.integral_nm() > 0.0);
+        // Slip back within the allowed value but a reduction left: still engaged,
+        // the integral unwinds, and the output approaches the request.
+        let mut last = 0.0;
+        let mut released_at = None;
+        for k in 0..1000 {
+            let t = pid.step(0.109, 0.11, 800.0, DT, &p);
+            if t == SC_INACTIVE {
+                released_at = Some(k);
+                break;
+            }
+            assert!(t >= last - 1e-9 && t <= 800.0, "tick {k}: {t}");
+            last = t;
+        }
+        let k = released_at.expect("must release once the reduction is gone");
+        // Released on the tick the reduction (−8 N·m P + the integral) reaches 0:
+        // the last engaged output is within one integral step (0.04 N·m) of the request.
+        assert!(k > 100 && 800.0 - last <= 40000.0 * 0.001 * DT + 1e-9, "k {k}, last {last}");
+        assert!(!pid.is_engaged() && pid.integral_nm() == 0.0);
+        // Derivative on the measurement: a change of the allowed slip (pedal)
+        // moves the output by P and I only.
+        let p = report_params();
+        let mut pid = SlipPid::default();
+        pid.step(0.2, 0.11, 800.0, DT, &p);
+        let a = pid.step(0.2, 0.11, 800.0, DT, &p);
+        let b = pid.step(0.2, 0.14, 800.0, DT, &p);
+        let expect = a + 8000.0 * 0.03 - 40000.0 * 0.06 * DT;
+        assert!((b - expect).abs() < 1e-9, "{a} {b} {expect}");
+    }
+
+    #[test]
+    fn regeneration_is_left_alone() {
+        let p = report_params();
+        let mut pid = SlipPid::default();
+        for req in [-500.0, -0.0, 0.0, f64::NAN] {
+            for slip in [-0.9, 0.0, 0.5, 1.0] {
+                assert_eq!(pid.step(slip, 0.1, req, DT, &p), SC_INACTIVE, "req {req} slip {slip}");
+            }
+        }
+        // Engaged, then the driver lifts into regeneration: released and reset.
+        assert!(pid.step(0.5, 0.1, 800.0, DT, &p) >= 0.0);
+        assert_eq!(pid.step(0.5, 0.1, -300.0, DT, &p), SC_INACTIVE);
+        assert_eq!(pid, SlipPid::default());
+        // Never a negative torque other than the sentinel, in any mix.
+        let mut pid = SlipPid::default();
+        for k in 0..5000 {
+            let req = 800.0 * ((k as f64) * 0.003).sin();
+            let slip = 0.3 * ((k as f64) * 0.011).cos().abs();
+            let t = pid.step(slip, 0.1, req, DT, &p);
+            assert!(t == SC_INACTIVE || (t >= 0.0 && t <= req), "k {k}: req {req} → {t}");
+        }
+    }
+
+    fn inputs(omega: [f64; 4], request_nm: [f64; 4]) -> SlipInputs {
+        SlipInputs { wheel_speed_radps: omega, vx_mps: 10.0, wheel_radius_m: R, pedal: 0.5, request_nm }
+    }
+
+    #[test]
+    fn check_per_axle_layout() {
+        let p = report_params();
+        // Wheel speeds for slips 0.3, 0.05, 0.2, 0.0 at 10 m/s.
+        let w = |s: f64| 10.0 / (1.0 - s) / R;
+        let inp = inputs([w(0.3), w(0.05), w(0.2), w(0.0)], [300.0, 500.0, 600.0, 600.0]);
+        let allowed = allowed_slip(0.5, &p);
+
+        // 1 front motor, 2 rear motors (tri-motor).
+        let mut sc = SlipControl::default();
+        let out = sc.step(&inp, [1, 2], &p, DT);
+        for (a, b) in out.slip.iter().zip([0.3, 0.05, 0.2, 0.0]) {
+            assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+        }
+        let axle = SlipPid::default().step(out.slip[0], allowed, 400.0, DT, &p);
+        assert_eq!(out.torque_nm[0], axle, "one-motor axle: larger slip, mean request");
+        assert_eq!(out.torque_nm[1], axle, "both wheels of a one-motor axle get the same torque");
+        assert_eq!(out.torque_nm[2], SlipPid::default().step(out.slip[2], allowed, 600.0, DT, &p));
+        assert_eq!(out.torque_nm[3], SC_INACTIVE, "RR does not slip");
+        // The larger slip may be on the right wheel.
+        let mut sc = SlipControl::default();
+        let swapped = inputs([w(0.05), w(0.3), w(0.0), w(0.0)], [300.0, 500.0, 600.0, 600.0]);
+        assert_eq!(sc.step(&swapped, [1, 2], &p, DT).torque_nm[0], axle);
+
+        // No motor on the front: −1 there whatever the slip; slip still reported.
+        let mut sc = SlipControl::default();
+        let out = sc.step(&inp, [0, 2], &p, DT);
+        assert_eq!(out.torque_nm[..2], [SC_INACTIVE; 2]);
+        assert!((out.slip[0] - 0.3).abs() < 1e-12);
+        assert!(out.torque_nm[2] >= 0.0);
+
+        // SC_active = false: −1 everywhere, state reset, slip still reported.
+        let mut sc = SlipControl::default();
+        sc.step(&inp, [2, 2], &p, DT);
+        assert!(sc.pids()[0].is_engaged());
+        let off = SlipControlParams { sc_active: false, ..p };
+        let out = sc.step(&inp, [2, 2], &off, DT);
+        assert_eq!(out.torque_nm, [SC_INACTIVE; 4]);
+        assert_eq!(sc, SlipControl::default());
+        assert!((out.slip[2] - 0.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn validate_names_the_parameter() {
+        assert!(report_params().validate().is_ok());
+        let e = |f: fn(&mut SlipControlParams)| {
+            let mut p = report_params();
+            f(&mut p);
+            p.validate().unwrap_err()
+        };
+        assert_eq!(SlipControlParams::default().validate().unwrap_err(), "Slip_threshold must be in (0,1), got 0");
+        assert_eq!(e(|p| p.slip_threshold = 1.0), "Slip_threshold must be in (0,1), got 1");
+        assert_eq!(e(|p| p.sc_p = -1.0), "SC_p must be ≥ 0 N·m, got -1");
+        assert_eq!(e(|p| p.sc_i = f64::NAN), "SC_i must be ≥ 0 N·m/s, got NaN");
+        assert_eq!(e(|p| p.sc_d = -0.5), "SC_d must be ≥ 0 N·m·s, got -0.5");
+        assert_eq!(
+            e(|p| p.max_slip_error = -0.06),
+            "SC.MaxSlipError must be in [0, 1 − Slip_threshold (0.08)), got -0.06"
+        );
+        assert_eq!(
+            e(|p| p.max_slip_error = 0.95),
+            "SC.MaxSlipError must be in [0, 1 − Slip_threshold (0.08)), got 0.95"
+        );
+        assert_eq!(e(|p| p.min_speed_mps = 0.0), "SC.MinSpeed must be > 0 m/s, got 0");
+    }
+}
