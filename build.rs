@@ -242,8 +242,8 @@ fn model_description(table: &Table, vars: &[Resolved], guid: &str) -> String {
         ("canRunAsynchronuously", "false"),
         ("canBeInstantiatedOnlyOncePerProcess", "false"),
         ("canNotUseMemoryManagementFunctions", "true"),
-        ("canGetAndSetFMUstate", "false"),
-        ("canSerializeFMUstate", "false"),
+        ("canGetAndSetFMUstate", "true"),
+        ("canSerializeFMUstate", "true"),
         ("providesDirectionalDerivative", "false"),
     ] {
         cs.push_attribute((k, v));

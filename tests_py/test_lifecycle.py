@@ -334,7 +334,13 @@ ILLEGAL = [
         ["fmi2SetDebugLogging", "logNope"],
         None,
     ),
-    ("getFMUstate_unsupported", "running", lambda s: s.getFMUstate(), ["fmi2GetFMUstate"], None),
+    (
+        "deSerializeFMUstate_garbage",
+        "running",
+        lambda s: s.deSerializeFMUstate(b"EVPS this is not a state of the FMU"),
+        ["fmi2DeSerializeFMUstate", "FMU state"],
+        None,
+    ),
     ("cancelStep_without_step", "running", lambda s: s.cancelStep(), ["fmi2CancelStep"], None),
 ]
 

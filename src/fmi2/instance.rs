@@ -12,9 +12,9 @@ use std::path::PathBuf;
 
 use super::types::*;
 use crate::model::generated::{self as g, LOG_CATEGORIES, N_VARS, VARIABLES};
-use crate::model::params;
 use crate::model::vars::{Causality, VarInfo, VarType, Variability, Vars};
 use crate::model::Model;
+use crate::model::{params, state};
 
 /// FMI 2.0 co-simulation states (Reference-FMUs naming).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -62,6 +62,8 @@ pub mod mask {
     pub const SET: u32 = m(&[Instantiated, InitializationMode, StepComplete]);
     pub const FMU_STATE: u32 =
         m(&[Instantiated, InitializationMode, StepComplete, StepFailed, StepCanceled, Terminated, Error]);
+    /// Also from a fresh instance, to continue a saved run.
+    pub const FREE_FMU_STATE: u32 = FMU_STATE;
     pub const DIRECTIONAL_DERIVATIVE: u32 =
         m(&[InitializationMode, StepComplete, StepFailed, StepCanceled, Terminated, Error]);
     pub const SET_REAL_INPUT_DERIVATIVES: u32 = m(&[Instantiated, InitializationMode, StepComplete]);
@@ -86,6 +88,8 @@ const CATEGORY_C: [&CStr; 5] = [c"logStatusWarning", c"logStatusError", c"logSta
 /// Marks a live instance, to catch a host passing a pointer that is not one of ours.
 pub const MAGIC: u64 = 0x4576_5072_6f70_2032; // "EvProp 2"
 
+/// `repr(C)`: the magic number is first, where a check of a foreign pointer reads it.
+#[repr(C)]
 pub struct Instance {
     pub magic: u64,
     name: CString,
@@ -550,6 +554,62 @@ impl Instance {
         self.model = None;
         self.log(FMI2_OK, Category::Params, format_args!("ParamsFile: applied {origin}"));
         Ok(())
+    }
+
+    /// The whole instance as bytes (FMU state): the FMI state, the host-set and warned flags, the
+    /// start time, every variable and the model's dynamic state (`model::state`).
+    pub fn save_state(&self) -> Vec<u8> {
+        let mut h = state::Writer::default();
+        h.u32(self.state as u32);
+        h.f64(self.start_time);
+        h.u8(self.outputs_dirty as u8);
+        for (set, warned) in self.host_set.iter().zip(&self.warned) {
+            h.u8(*set as u8 | (*warned as u8) << 1);
+        }
+        state::serialize(&h.buf, &self.vars, self.model.as_ref())
+    }
+
+    /// Restores a state saved by [`Instance::save_state`] (of this or another instance of the
+    /// same FMU). Checked completely before anything changes.
+    pub fn restore_state(&mut self, bytes: &[u8]) -> R {
+        let parsed = state::deserialize(bytes).and_then(|r| {
+            let mut h = state::Reader::new(r.header);
+            let st = match h.u32()? {
+                x if x == State::Instantiated as u32 => State::Instantiated,
+                x if x == State::InitializationMode as u32 => State::InitializationMode,
+                x if x == State::StepComplete as u32 => State::StepComplete,
+                x if x == State::StepFailed as u32 => State::StepFailed,
+                x if x == State::Terminated as u32 => State::Terminated,
+                x => return Err(format!("FMU state holds the FMI state {x}, which cannot be restored")),
+            };
+            let start = h.f64()?;
+            let dirty = h.bool()?;
+            let mut flags = [(false, false); N_VARS];
+            for f in flags.iter_mut() {
+                let b = h.u8()?;
+                *f = (b & 1 != 0, b & 2 != 0);
+            }
+            if st == State::StepComplete && r.model.is_none() {
+                return Err("FMU state after initialization has no model".into());
+            }
+            Ok((st, start, dirty, flags, r.vars, r.model))
+        });
+        match parsed {
+            Ok((st, start, dirty, flags, vars, model)) => {
+                self.state = st;
+                self.start_time = start;
+                self.outputs_dirty = dirty;
+                for (i, (set, warned)) in flags.iter().enumerate() {
+                    self.host_set[i] = *set;
+                    self.warned[i] = *warned;
+                }
+                self.params_file_c = CString::new(vars.params_file.as_str()).unwrap_or_default();
+                self.vars = vars;
+                self.model = model;
+                Ok(FMI2_OK)
+            }
+            Err(e) => Err(self.error(format_args!("FMU state rejected: {e}; nothing changed"))),
+        }
     }
 
     /// Status queries (nothing ever runs asynchronously).

@@ -3,9 +3,9 @@
 //! then the safe [`instance::Instance`] does the work inside `catch_unwind`, so no panic crosses
 //! the C boundary (a caught panic logs a fatal message and returns `fmi2Fatal`).
 //!
-//! Functions this FMU does not support (FMU state, directional derivatives, input derivatives,
-//! asynchronous steps) return `fmi2Error` with a logged reason; modelDescription.xml flags them
-//! false.
+//! Functions this FMU does not support (directional derivatives, input derivatives, asynchronous
+//! steps) return `fmi2Error` with a logged reason; modelDescription.xml flags them false.
+//! FMU states are the serialized instance (`model::state`): get/set/serialize all work.
 
 #![allow(clippy::missing_safety_doc)]
 
@@ -457,12 +457,167 @@ macro_rules! unsupported {
     };
 }
 
-unsupported!(fmi2GetFMUstate, mask::FMU_STATE, "canGetAndSetFMUstate is false", (state: *mut Fmi2FmuState));
-unsupported!(fmi2SetFMUstate, mask::FMU_STATE, "canGetAndSetFMUstate is false", (state: Fmi2FmuState));
-unsupported!(fmi2FreeFMUstate, mask::FMU_STATE, "canGetAndSetFMUstate is false", (state: *mut Fmi2FmuState));
-unsupported!(fmi2SerializedFMUstateSize, mask::FMU_STATE, "canSerializeFMUstate is false", (state: Fmi2FmuState, size: *mut usize));
-unsupported!(fmi2SerializeFMUstate, mask::FMU_STATE, "canSerializeFMUstate is false", (state: Fmi2FmuState, bytes: *mut Fmi2Byte, size: usize));
-unsupported!(fmi2DeSerializeFMUstate, mask::FMU_STATE, "canSerializeFMUstate is false", (bytes: *const Fmi2Byte, size: usize, state: *mut Fmi2FmuState));
+// ------------------------------------------------------------------ FMU state
+
+/// An FMU state handed to the host: the serialized instance (`Instance::save_state`).
+/// `repr(C)`: the magic number is first, where a check of a foreign pointer reads it.
+#[repr(C)]
+pub struct FmuState {
+    magic: u64,
+    bytes: Vec<u8>,
+}
+
+const STATE_MAGIC: u64 = 0x4576_5374_6174_6532; // "EvState2"
+
+unsafe fn fmu_state<'a>(p: Fmi2FmuState) -> Option<&'a mut FmuState> {
+    let p = p as *mut FmuState;
+    if p.is_null() {
+        return None;
+    }
+    // SAFETY: the host passes back a pointer this FMU returned and did not free (FMI rule); the
+    // magic number catches most other pointers.
+    let s = unsafe { &mut *p };
+    (s.magic == STATE_MAGIC).then_some(s)
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetFMUstate(c: Fmi2Component, state: *mut Fmi2FmuState) -> Fmi2Status {
+    unsafe {
+        guard(c, "fmi2GetFMUstate", mask::FMU_STATE, |i| {
+            if state.is_null() {
+                return Err(i.error(format_args!("fmi2GetFMUstate: FMUstate is NULL")));
+            }
+            let bytes = i.save_state();
+            match fmu_state(*state) {
+                // a previous state of ours: reuse it, as FMI 2.0 suggests
+                Some(s) => s.bytes = bytes,
+                None if (*state).is_null() => {
+                    *state = Box::into_raw(Box::new(FmuState { magic: STATE_MAGIC, bytes })) as Fmi2FmuState
+                }
+                None => {
+                    return Err(
+                        i.error(format_args!("fmi2GetFMUstate: *FMUstate is not NULL and not a state of this FMU"))
+                    )
+                }
+            }
+            Ok(FMI2_OK)
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetFMUstate(c: Fmi2Component, state: Fmi2FmuState) -> Fmi2Status {
+    unsafe {
+        guard(c, "fmi2SetFMUstate", mask::FMU_STATE, |i| match fmu_state(state) {
+            Some(s) => i.restore_state(&s.bytes),
+            None => Err(i.error(format_args!("fmi2SetFMUstate: not an FMU state of this FMU"))),
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2FreeFMUstate(c: Fmi2Component, state: *mut Fmi2FmuState) -> Fmi2Status {
+    unsafe {
+        guard(c, "fmi2FreeFMUstate", mask::FREE_FMU_STATE, |i| {
+            if state.is_null() || (*state).is_null() {
+                return Ok(FMI2_OK); // nothing to free
+            }
+            match fmu_state(*state) {
+                Some(s) => {
+                    s.magic = 0;
+                    // SAFETY: made by Box::into_raw in fmi2GetFMUstate or fmi2DeSerializeFMUstate.
+                    drop(Box::from_raw(s as *mut FmuState));
+                    *state = std::ptr::null_mut();
+                    Ok(FMI2_OK)
+                }
+                None => Err(i.error(format_args!("fmi2FreeFMUstate: not an FMU state of this FMU"))),
+            }
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+    c: Fmi2Component,
+    state: Fmi2FmuState,
+    size: *mut usize,
+) -> Fmi2Status {
+    unsafe {
+        guard(c, "fmi2SerializedFMUstateSize", mask::FMU_STATE, |i| match (fmu_state(state), size.is_null()) {
+            (Some(s), false) => {
+                *size = s.bytes.len();
+                Ok(FMI2_OK)
+            }
+            (None, _) => Err(i.error(format_args!("fmi2SerializedFMUstateSize: not an FMU state of this FMU"))),
+            (_, true) => Err(i.error(format_args!("fmi2SerializedFMUstateSize: size is NULL"))),
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SerializeFMUstate(
+    c: Fmi2Component,
+    state: Fmi2FmuState,
+    bytes: *mut Fmi2Byte,
+    size: usize,
+) -> Fmi2Status {
+    unsafe {
+        guard(c, "fmi2SerializeFMUstate", mask::FMU_STATE, |i| {
+            let Some(s) = fmu_state(state) else {
+                return Err(i.error(format_args!("fmi2SerializeFMUstate: not an FMU state of this FMU")));
+            };
+            let n = s.bytes.len();
+            if size < n {
+                return Err(i.error(format_args!("fmi2SerializeFMUstate: buffer of {size} bytes; the state needs {n}")));
+            }
+            match slice_mut(bytes as *mut u8, n) {
+                Some(out) => {
+                    out.copy_from_slice(&s.bytes);
+                    Ok(FMI2_OK)
+                }
+                None => Err(i.error(format_args!("fmi2SerializeFMUstate: serializedState is NULL"))),
+            }
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+    c: Fmi2Component,
+    bytes: *const Fmi2Byte,
+    size: usize,
+    state: *mut Fmi2FmuState,
+) -> Fmi2Status {
+    unsafe {
+        guard(c, "fmi2DeSerializeFMUstate", mask::FMU_STATE, |i| {
+            let Some(data) = slice(bytes as *const u8, size) else {
+                return Err(i.error(format_args!("fmi2DeSerializeFMUstate: serializedState is NULL with size {size}")));
+            };
+            if state.is_null() {
+                return Err(i.error(format_args!("fmi2DeSerializeFMUstate: FMUstate is NULL")));
+            }
+            // check it all now, so a bad buffer fails here and not at fmi2SetFMUstate
+            if let Err(e) = crate::model::state::deserialize(data) {
+                return Err(i.error(format_args!("fmi2DeSerializeFMUstate: {e}")));
+            }
+            // FMI 2.0: *FMUstate is NULL (allocate) or a previous state of ours (reuse it)
+            let bytes = data.to_vec();
+            match fmu_state(*state) {
+                Some(s) => s.bytes = bytes,
+                None if (*state).is_null() => {
+                    *state = Box::into_raw(Box::new(FmuState { magic: STATE_MAGIC, bytes })) as Fmi2FmuState
+                }
+                None => {
+                    return Err(i.error(format_args!(
+                        "fmi2DeSerializeFMUstate: *FMUstate is not NULL and not a state of this FMU"
+                    )))
+                }
+            }
+            Ok(FMI2_OK)
+        })
+    }
+}
+
 unsupported!(
     fmi2GetDirectionalDerivative,
     mask::DIRECTIONAL_DERIVATIVE,

@@ -4,6 +4,7 @@ pub mod mcu;
 pub mod params;
 pub mod powertrain;
 pub mod sim;
+pub mod state;
 pub mod torque;
 pub mod vars;
 

@@ -14,7 +14,7 @@ use super::powertrain::Powertrain;
 use super::torque::arbitration::Arbitration;
 use super::torque::distribution::distribute;
 use super::torque::slip_control::{SlipControl, SlipInputs};
-use super::torque::split::torque_split;
+use super::torque::split::{degraded_split, torque_split};
 use super::torque::vectoring::{torque_vectoring, VectoringScale};
 use super::vars::Vars;
 
@@ -47,13 +47,13 @@ pub const TIME_TOLERANCE: f64 = 1e-6;
 pub struct Model {
     pub vars: Vars,
     pub powertrain: Powertrain,
-    t0: f64,
+    pub(crate) t0: f64,
     /// index of the next grid tick to run
-    next_tick: u64,
+    pub(crate) next_tick: u64,
     /// FMU time (end of the last step)
-    t: f64,
+    pub(crate) t: f64,
     /// true while `t` is exactly a grid time whose tick already ran
-    on_grid: bool,
+    pub(crate) on_grid: bool,
     /// throttle maps, built once from the fixed map parameters
     pub maps: ThrottleMaps,
     /// the last valid driving mode
@@ -114,8 +114,8 @@ impl Model {
         }
         // main control unit
         let accel = self.maps.lookup(self.mode, inp.gas_pedal, inp.vx * 3.6);
-        let (front_prop, front_regen) = self.powertrain.axle_availability(p, 0);
-        let (rear_prop, rear_regen) = self.powertrain.axle_availability(p, 1);
+        let (front_prop, front_regen) = self.powertrain.axle_availability(p, 0, &inp.derate);
+        let (rear_prop, rear_regen) = self.powertrain.axle_availability(p, 1, &inp.derate);
         let avail = torque_availability(
             accel,
             front_prop + rear_prop,
@@ -128,7 +128,11 @@ impl Model {
         // torque management
         let n_motor = [p.front.n_motor.max(0) as u32, p.rear.n_motor.max(0) as u32];
         let demand = avail.torque_demand_nm;
-        let f2r = torque_split(demand, rear_prop, rear_regen, n_motor[0], n_motor[1], &p.split);
+        let mut f2r = torque_split(demand, rear_prop, rear_regen, n_motor[0], n_motor[1], &p.split);
+        if inp.derate.iter().any(|d| *d < 1.0) && n_motor[0] > 0 && n_motor[1] > 0 {
+            let (af, ar) = if demand >= 0.0 { (front_prop, rear_prop) } else { (front_regen, rear_regen) };
+            f2r = degraded_split(demand, f2r, af, ar);
+        }
         let scale = VectoringScale {
             steering_ratio: veh.steering_ratio,
             max_steering_angle_rad: veh.max_steering_angle,
@@ -161,7 +165,7 @@ impl Model {
         out.slip = sc.slip;
         out.slip_control = sc.torque_nm;
         out.wheel_request = if inp.external_request { inp.torque_request } else { arbitrated };
-        self.powertrain.control(p, &out.wheel_request, inp.p_discharge, inp.p_charge);
+        self.powertrain.control(p, &out.wheel_request, &inp.derate, inp.p_discharge, inp.p_charge);
     }
 
     /// Advances from `t` (must be the FMU's time) by `h`. No allocation.

@@ -197,6 +197,8 @@ pub struct Inputs {
     pub steering_wheel_angle: f64,
     /// rad/s, + left (not used by C2.0)
     pub yaw_rate: f64,
+    /// fault injection: capability left per motor, positions F R FL FR RL RR, 0..1
+    pub derate: [f64; 6],
 }
 
 /// Outputs to the host.

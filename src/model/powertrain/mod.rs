@@ -30,6 +30,20 @@ pub struct Powertrain {
     pub energy: f64,
 }
 
+/// Output slot (positions F R FL FR RL RR) of unit `k` of axle `a`.
+fn slot(axle: &Axle, a: usize, k: usize) -> usize {
+    match axle {
+        Axle::Single(_) => SLOT_SINGLE[a],
+        _ => SLOT_DUAL[a][k],
+    }
+}
+
+/// The motor parameters of `m` with its fault derating applied (torque and power scale alike).
+fn derated(m: &crate::model::vars::MotorParams, d: f64) -> crate::model::vars::MotorParams {
+    let d = d.clamp(0.0, 1.0);
+    crate::model::vars::MotorParams { t_max: m.t_max * d, p_max: m.p_max * d, ..m.clone() }
+}
+
 fn pair(w: &[f64; 4], axle: usize) -> [f64; 2] {
     [w[2 * axle], w[2 * axle + 1]]
 }
@@ -53,15 +67,16 @@ impl Powertrain {
     }
 
     /// Sets the held motor commands from the wheel-torque requests `req` (N m, FL FR RL RR).
-    /// Reads the tunable motor limits from `p` each tick.
-    pub fn control(&mut self, p: &Params, req: &[f64; 4], p_discharge: f64, p_charge: f64) {
+    /// Reads the tunable motor limits from `p` each tick; `derate` (positions F R FL FR RL RR)
+    /// scales each motor's capability (fault injection).
+    pub fn control(&mut self, p: &Params, req: &[f64; 4], derate: &[f64; 6], p_discharge: f64, p_charge: f64) {
         // Requested power per unit: what the motor would deliver of its request on its own
         // limits, so a share of the battery limit that a motor could not use is not lost.
         let mut p_req = [0.0; MAX_UNITS];
         let mut n = 0;
         for (a, axle) in self.axles.iter().enumerate() {
-            let m = &axle_params(p, a).motor;
             for (k, unit) in axle.units().iter().enumerate() {
+                let m = &derated(&axle_params(p, a).motor, derate[slot(axle, a, k)]);
                 let t_req = transmission::input_torque(unit.physics.ratio, axle.unit_request(k, pair(req, a)));
                 p_req[n] = motor::command(m, t_req, unit.speed(), m.p_max, m.p_max) * unit.speed();
                 n += 1;
@@ -72,8 +87,9 @@ impl Powertrain {
         for (a, axle) in self.axles.iter_mut().enumerate() {
             let ap = axle_params(p, a);
             let reqs: [f64; 2] = [axle.unit_request(0, pair(req, a)), axle.unit_request(1, pair(req, a))];
+            let slots = [slot(axle, a, 0), slot(axle, a, 1)];
             for (k, unit) in axle.units_mut().iter_mut().enumerate() {
-                let m = &ap.motor;
+                let m = &derated(&ap.motor, derate[slots[k]]);
                 let t_req = transmission::input_torque(unit.physics.ratio, reqs[k]);
                 unit.cmd = motor::command(
                     m,
@@ -102,18 +118,31 @@ impl Powertrain {
     }
 
     /// Torque the motors of `axle` (0 front, 1 rear) can deliver at its wheels now, from each
-    /// motor's torque, power and speed limits at its present speed and its ratio:
-    /// (propulsion ≥ 0, regeneration ≤ 0), N m. Battery limits are applied by the caller.
-    pub fn axle_availability(&self, p: &Params, axle: usize) -> (f64, f64) {
+    /// motor's torque, power and speed limits at its present speed (derated by `derate`) and its
+    /// ratio: (propulsion ≥ 0, regeneration ≤ 0), N m. Battery limits are applied by the caller.
+    /// A two-motor axle counts twice its weaker motor: the distribution keeps the axle's torque
+    /// symmetric (moving torque across would make a yaw moment nobody asked for), so that is what
+    /// it can deliver.
+    pub fn axle_availability(&self, p: &Params, axle: usize, derate: &[f64; 6]) -> (f64, f64) {
         const ASK: f64 = 1e12; // more than any motor gives: the limit decides
-        let m = &axle_params(p, axle).motor;
-        self.axles[axle].units().iter().fold((0.0, 0.0), |(prop, regen), u| {
+        let a = &self.axles[axle];
+        let unit = |k: usize| {
+            let u = &a.units()[k];
+            let m = &derated(&axle_params(p, axle).motor, derate[slot(a, axle, k)]);
             let i = u.physics.ratio;
             (
-                prop + motor::command(m, ASK, u.speed(), m.p_max, m.p_max) * i,
-                regen + motor::command(m, -ASK, u.speed(), m.p_max, m.p_max) * i,
+                motor::command(m, ASK, u.speed(), m.p_max, m.p_max) * i,
+                motor::command(m, -ASK, u.speed(), m.p_max, m.p_max) * i,
             )
-        })
+        };
+        match a {
+            Axle::Unpowered => (0.0, 0.0),
+            Axle::Single(_) => unit(0),
+            Axle::Dual(_) => {
+                let (l, r) = (unit(0), unit(1));
+                (2.0 * l.0.min(r.0), 2.0 * l.1.max(r.1))
+            }
+        }
     }
 
     /// Electrical power of all motors (lossless: T_EM · ω_m), W.
@@ -132,10 +161,7 @@ impl Powertrain {
             out.wheel_torque[2 * a] = t[0];
             out.wheel_torque[2 * a + 1] = t[1];
             for (k, unit) in axle.units().iter().enumerate() {
-                let slot = match axle {
-                    Axle::Single(_) => SLOT_SINGLE[a],
-                    _ => SLOT_DUAL[a][k],
-                };
+                let slot = slot(axle, a, k);
                 out.motor_torque[slot] = unit.torque();
                 out.motor_speed[slot] = unit.speed();
                 out.body_torque += unit.physics.body_torque(&unit.x, axle.unit_wheel_speed(k, w));
@@ -156,7 +182,7 @@ mod tests {
         let p = &v.params;
         let mut pt = Powertrain::new(p, &w);
         for _ in 0..ticks {
-            pt.control(p, &req, 250e3, -75e3);
+            pt.control(p, &req, &[1.0; 6], 250e3, -75e3);
             pt.advance(p.ts_control, &w);
         }
         let mut o = Outputs::default();
@@ -201,7 +227,7 @@ mod tests {
         let p = &v.params;
         let mut pt = Powertrain::new(p, &w);
         for _ in 0..3000 {
-            pt.control(p, &[2000.0; 4], 250e3, -75e3);
+            pt.control(p, &[2000.0; 4], &[1.0; 6], 250e3, -75e3);
             pt.advance(p.ts_control, &w);
         }
         assert!((pt.battery_power() - 250e3).abs() < 1.0, "{}", pt.battery_power());
@@ -216,7 +242,7 @@ mod tests {
         let mut pt = Powertrain::new(p, &w);
         let mut peak: f64 = 0.0;
         for _ in 0..2000 {
-            pt.control(p, &[2000.0; 4], 250e3, -75e3);
+            pt.control(p, &[2000.0; 4], &[1.0; 6], 250e3, -75e3);
             // what the controller commands never exceeds the limit at the tick's rotor speeds
             let commanded: f64 = pt.axles.iter().flat_map(|a| a.units()).map(|u| u.cmd * u.speed()).sum();
             assert!(commanded <= 250e3 * (1.0 + 1e-12), "{commanded}");

@@ -143,6 +143,16 @@ pub struct SlipPid {
 }
 
 impl SlipPid {
+    /// The whole state, for FMU state save/restore: (engaged, integral N·m, previous slip).
+    pub fn state(&self) -> (bool, f64, Option<f64>) {
+        (self.engaged, self.integral_nm, self.prev_slip)
+    }
+
+    /// Restores a state taken with [`SlipPid::state`].
+    pub fn set_state(&mut self, (engaged, integral_nm, prev_slip): (bool, f64, Option<f64>)) {
+        *self = SlipPid { engaged, integral_nm, prev_slip };
+    }
+
     /// Whether the controller currently limits the torque.
     pub fn is_engaged(&self) -> bool {
         self.engaged
@@ -238,6 +248,11 @@ impl SlipControl {
     /// Controller states in FL, FR, RL, RR order.
     pub fn pids(&self) -> &[SlipPid; 4] {
         &self.pid
+    }
+
+    /// Mutable controller states (FMU state restore).
+    pub fn pids_mut(&mut self) -> &mut [SlipPid; 4] {
+        &mut self.pid
     }
 
     /// All controllers back to inactive.

@@ -102,8 +102,57 @@ pub fn torque_split(
     }
 }
 
+/// Split in degraded mode (a motor derated by fault injection): the passive or active target,
+/// then whatever an axle cannot deliver (`avail_*`: its availability of the demand's sign) moves
+/// to the other axle as far as that one can take it. With healthy motors the report's split
+/// applies unchanged.
+pub fn degraded_split(
+    torque_demand_nm: f64,
+    target: ForceRatios,
+    avail_front_nm: f64,
+    avail_rear_nm: f64,
+) -> ForceRatios {
+    let d = torque_demand_nm;
+    if d == 0.0 || !d.is_finite() {
+        return target;
+    }
+    // magnitudes, so regeneration works the same way
+    let (cap_f, cap_r) = (avail_front_nm.abs(), avail_rear_nm.abs());
+    let mut front = (target.front * d).abs().min(cap_f);
+    let mut rear = (target.rear * d).abs().min(cap_r);
+    let missing = d.abs() - front - rear;
+    if missing > 0.0 {
+        let to_rear = missing.min(cap_r - rear);
+        rear += to_rear;
+        front += (missing - to_rear).min(cap_f - front);
+    }
+    let total = front + rear;
+    if total <= 0.0 {
+        return target;
+    }
+    // ratios of the total demand (they sum to less than 1 when the axles cannot deliver it all)
+    ForceRatios { front: front / d.abs(), rear: rear / d.abs() }
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn degraded_split_moves_what_an_axle_cannot_deliver() {
+        let passive = ForceRatios { front: 0.4, rear: 0.6 };
+        // front motor off: everything to the rear
+        let r = degraded_split(1000.0, passive, 0.0, 2000.0);
+        assert_eq!((r.front, r.rear), (0.0, 1.0));
+        // front halved: it takes 300 of its 400, the rear takes the other 100
+        let r = degraded_split(1000.0, passive, 300.0, 2000.0);
+        assert!((r.front - 0.3).abs() < 1e-12 && (r.rear - 0.7).abs() < 1e-12);
+        // regeneration alike
+        let r = degraded_split(-1000.0, passive, -300.0, -2000.0);
+        assert!((r.front - 0.3).abs() < 1e-12 && (r.rear - 0.7).abs() < 1e-12);
+        // nothing left anywhere near enough: ratios sum below 1
+        let r = degraded_split(1000.0, passive, 100.0, 200.0);
+        assert!((r.front + r.rear - 0.3).abs() < 1e-12);
+    }
+
     use super::*;
 
     const PASSIVE: SplitParams = SplitParams { t_split_f2r_passive: 0.4, dynamic_split_active: false };
