@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 FMU := target/fmu/EvPropulsion.fmu
 
-.PHONY: all setup sysdeps venv fmu demo test test-rust test-py maps docs clippy fmt clean
+.PHONY: all setup sysdeps venv fmu demo test test-rust test-py maps docs clippy fmt clean bench
 
 all: fmu
 
@@ -51,6 +51,12 @@ demo: venv fmu
 # Throttle-map pictures (report figures 5 and 7), read from the FMU: out/maps/
 maps: venv fmu
 	$(PY) tests_py/maps.py
+
+# Real-time benchmark (issue 6): the packaged FMU through fmpy (20 s maneuver), then the Rust host
+# that dlopens it and steps it 10^6 times per layout and step size; table in out/bench.md.
+bench: venv fmu
+	$(PY) bench/fmpy_bench.py $(FMU) out/bench_fmpy.md
+	cargo run -q --release -p bench -- --fmu $(FMU) --out out/bench.md --fmpy out/bench_fmpy.md
 
 clippy:
 	cargo clippy --workspace --all-targets -- -D warnings
