@@ -421,16 +421,18 @@ fn rust_code(vars: &[Resolved], guid: &str) -> String {
     }
     let _ = writeln!(s, "];");
 
-    // index lookup per type
+    // index lookup per type: value references are dense per type, so a table
     for ty in TYPES {
         let lower = ty.to_lowercase();
+        let upper = ty.to_uppercase();
+        let idx: Vec<String> =
+            vars.iter().enumerate().filter(|(_, r)| r.v.ty == ty).map(|(i, _)| i.to_string()).collect();
+        let _ = writeln!(s, "/// VARIABLES index of each {ty} value reference (dense: vr 0, 1, ...).");
+        let _ = writeln!(s, "pub const {upper}_INDEX: [usize; {}] = [{}];", idx.len(), idx.join(", "));
         let _ = writeln!(s, "/// Index into VARIABLES of the {ty} variable with value reference `vr`.");
+        let _ = writeln!(s, "#[inline]");
         let _ = writeln!(s, "pub fn index_{lower}(vr: u32) -> Option<usize> {{");
-        let _ = writeln!(s, "    match vr {{");
-        for (i, r) in vars.iter().enumerate().filter(|(_, r)| r.v.ty == ty) {
-            let _ = writeln!(s, "        {} => Some({i}),", r.vr);
-        }
-        let _ = writeln!(s, "        _ => None,\n    }}\n}}");
+        let _ = writeln!(s, "    {upper}_INDEX.get(vr as usize).copied()\n}}");
     }
     // get
     for ty in TYPES {

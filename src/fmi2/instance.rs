@@ -333,9 +333,12 @@ impl Instance {
 
     pub fn get_real(&mut self, vrs: &[Fmi2ValueReference], out: &mut [f64]) -> R {
         self.prepare_get("fmi2GetReal")?;
+        let vars = self.model.as_ref().map_or(&self.vars, |m| &m.vars);
         for (vr, o) in vrs.iter().zip(out.iter_mut()) {
-            let i = self.index("fmi2GetReal", VarType::Real, *vr)?;
-            *o = g::get_real(self.vars(), i);
+            match g::index_real(*vr) {
+                Some(i) => *o = g::get_real(vars, i),
+                None => return Err(self.error(format_args!("fmi2GetReal: unknown Real value reference {vr}"))),
+            }
         }
         Ok(FMI2_OK)
     }
@@ -412,16 +415,38 @@ impl Instance {
     /// outside their declared range are clamped with a warning; parameters are rejected.
     pub fn set_real(&mut self, vrs: &[Fmi2ValueReference], vals: &[f64]) -> R {
         let mut status = FMI2_OK;
+        let mut slow = false; // some value to clamp, or a warning to clear
         for (vr, x) in vrs.iter().zip(vals) {
             let i = self.index("fmi2SetReal", VarType::Real, *vr)?;
             let info = &VARIABLES[i];
-            self.settable("fmi2SetReal", info)?;
+            if info.causality != Causality::Input {
+                self.settable("fmi2SetReal", info)?;
+            }
             if let Err(e) = info.check_range(*x) {
                 if info.causality != Causality::Input || !x.is_finite() {
                     return Err(self.error(format_args!("fmi2SetReal: {e}; value kept")));
                 }
                 status = FMI2_WARNING;
+                slow = true;
             }
+            slow |= self.warned[i];
+        }
+        if !slow {
+            // the real-time path: every value valid, no warning to log or clear
+            let before_init = matches!(self.state, State::Instantiated | State::InitializationMode);
+            let vars = if before_init {
+                self.model = None;
+                &mut self.vars
+            } else {
+                self.outputs_dirty = true;
+                &mut self.model.as_mut().expect("a model exists after initialization").vars
+            };
+            for (vr, x) in vrs.iter().zip(vals) {
+                let i = g::index_real(*vr).unwrap_or_default();
+                self.host_set[i] = true;
+                g::set_real(vars, i, *x);
+            }
+            return Ok(status);
         }
         for (vr, x) in vrs.iter().zip(vals) {
             let i = g::index_real(*vr).unwrap_or_default();

@@ -25,7 +25,7 @@ const NU: usize = 2;
 const NA: usize = NX + NU;
 
 pub type State = SVector<f64, NX>;
-type Phi = SMatrix<f64, NX, NX>;
+type Phi = SMatrix<f64, NX, NX>; // continuous A
 type Gamma = SMatrix<f64, NX, NU>;
 
 /// Fixed physical constants of one unit (the `fixed` parameters), shaft already doubled for a
@@ -88,11 +88,19 @@ impl Physics {
         m.fixed_view_mut::<NX, NX>(0, 0).copy_from(&(a * h));
         m.fixed_view_mut::<NX, NU>(0, NX).copy_from(&(b * h));
         let e = m.exp();
-        Discrete {
-            h,
-            phi: e.fixed_view::<NX, NX>(0, 0).into_owned(),
-            gamma: e.fixed_view::<NX, NU>(0, NX).into_owned(),
+        // Nothing depends on the two impulse states (A's columns 3 and 4 are zero), so Φ's
+        // columns 3 and 4 are unit columns: keep only columns 0..3 and the input columns.
+        let mut phi = [[0.0; NC]; NX];
+        let mut gamma = [[0.0; NU]; NX];
+        for r in 0..NX {
+            for c in 0..NC {
+                phi[r][c] = e[(r, c)];
+            }
+            for c in 0..NU {
+                gamma[r][c] = e[(r, NX + c)];
+            }
         }
+        Discrete { h, phi, gamma }
     }
 
     /// Shaft torque for state `x` and wheel speed `w_w`.
@@ -113,18 +121,30 @@ impl Physics {
     }
 }
 
-/// One exact discretization.
+/// States that feed back (torque, rotor speed, twist); the impulse states only accumulate.
+const NC: usize = 3;
+
+/// One exact discretization, stored by its structure: x⁺ᵣ = Σ_c Φ[r][c] x_c (c < 3)
+/// + Γ[r]·u, plus xᵣ itself for the impulse rows 3 and 4.
 #[derive(Clone, Copy, Debug)]
 pub struct Discrete {
     pub h: f64,
-    phi: Phi,
-    gamma: Gamma,
+    phi: [[f64; NC]; NX],
+    gamma: [[f64; NU]; NX],
 }
 
 impl Discrete {
     /// x⁺ = Φ x + Γ [t_cmd, w_w].
+    #[inline]
     pub fn apply(&self, x: &State, t_cmd: f64, w_w: f64) -> State {
-        self.phi * x + self.gamma * SVector::<f64, NU>::new(t_cmd, w_w)
+        let mut out = State::zeros();
+        for r in 0..NX {
+            let p = &self.phi[r];
+            let g = &self.gamma[r];
+            out[r] =
+                p[0] * x[0] + p[1] * x[1] + p[2] * x[2] + g[0] * t_cmd + g[1] * w_w + if r >= NC { x[r] } else { 0.0 };
+        }
+        out
     }
 }
 

@@ -73,12 +73,14 @@ impl Powertrain {
         // Requested power per unit: what the motor would deliver of its request on its own
         // limits, so a share of the battery limit that a motor could not use is not lost.
         let mut p_req = [0.0; MAX_UNITS];
+        let mut own = [(0.0, 0.0); MAX_UNITS];
         let mut n = 0;
         for (a, axle) in self.axles.iter().enumerate() {
             for (k, unit) in axle.units().iter().enumerate() {
                 let m = &derated(&axle_params(p, a).motor, derate[slot(axle, a, k)]);
                 let t_req = transmission::input_torque(unit.physics.ratio, axle.unit_request(k, pair(req, a)));
-                p_req[n] = motor::command(m, t_req, unit.speed(), m.p_max, m.p_max) * unit.speed();
+                own[n] = motor::limits(m, unit.speed(), m.p_max, m.p_max);
+                p_req[n] = motor::apply(t_req, unit.speed(), own[n]) * unit.speed();
                 n += 1;
             }
         }
@@ -91,13 +93,14 @@ impl Powertrain {
             for (k, unit) in axle.units_mut().iter_mut().enumerate() {
                 let m = &derated(&ap.motor, derate[slots[k]]);
                 let t_req = transmission::input_torque(unit.physics.ratio, reqs[k]);
-                unit.cmd = motor::command(
-                    m,
-                    t_req,
-                    unit.speed(),
-                    m.p_max.min(lim.motoring[u]),
-                    m.p_max.min(lim.generating[u]),
-                );
+                let w = unit.speed();
+                // the battery's share only matters when it is below the motor's own power
+                let lims = if lim.motoring[u] < m.p_max || lim.generating[u] < m.p_max {
+                    motor::limits(m, w, m.p_max.min(lim.motoring[u]), m.p_max.min(lim.generating[u]))
+                } else {
+                    own[u]
+                };
+                unit.cmd = motor::apply(t_req, w, lims);
                 u += 1;
             }
         }
@@ -129,11 +132,9 @@ impl Powertrain {
         let unit = |k: usize| {
             let u = &a.units()[k];
             let m = &derated(&axle_params(p, axle).motor, derate[slot(a, axle, k)]);
-            let i = u.physics.ratio;
-            (
-                motor::command(m, ASK, u.speed(), m.p_max, m.p_max) * i,
-                motor::command(m, -ASK, u.speed(), m.p_max, m.p_max) * i,
-            )
+            let (i, w) = (u.physics.ratio, u.speed());
+            let lims = motor::limits(m, w, m.p_max, m.p_max);
+            (motor::apply(ASK, w, lims) * i, motor::apply(-ASK, w, lims) * i)
         };
         match a {
             Axle::Unpowered => (0.0, 0.0),

@@ -16,20 +16,25 @@ pub const SPEED_FADE: f64 = 0.02;
 /// rotor speed `w` (rad/s), with the power limits `p_motoring` and `p_generating` (W, ≥ 0) already
 /// combined from the motor's own `P_max_EM` and the battery arbitration.
 pub fn command(p: &MotorParams, t_req: f64, w: f64, p_motoring: f64, p_generating: f64) -> f64 {
+    apply(t_req, w, limits(p, w, p_motoring, p_generating))
+}
+
+/// Torque limits at rotor speed `w`: (motoring, generating) magnitudes, N m, from the torque
+/// limit, the power limits (|T·ω| ≤ P, without dividing by a speed that may be 0) and, for
+/// motoring, the speed fade. Computed once per unit and tick, used for availability and command.
+pub fn limits(p: &MotorParams, w: f64, p_motoring: f64, p_generating: f64) -> (f64, f64) {
+    let wa = w.abs();
+    let power = |p_lim: f64| if wa * p.t_max > p_lim { p_lim / wa } else { p.t_max };
+    (power(p_motoring) * speed_fade(p.w_max, wa), power(p_generating))
+}
+
+/// The request `t_req` clamped to `lims` = (motoring, generating) at rotor speed `w`. At
+/// standstill the mechanical power is 0 whatever the torque: it counts as motoring.
+pub fn apply(t_req: f64, w: f64, lims: (f64, f64)) -> f64 {
     if t_req == 0.0 || !t_req.is_finite() {
         return 0.0;
     }
-    // At standstill the mechanical power is 0 whatever the torque: count it as motoring.
-    let motoring = t_req * w >= 0.0;
-    let p_lim = if motoring { p_motoring } else { p_generating };
-    let mut lim = p.t_max;
-    // |T·ω| ≤ P without dividing by a speed that may be 0.
-    if w.abs() * lim > p_lim {
-        lim = p_lim / w.abs();
-    }
-    if motoring {
-        lim *= speed_fade(p.w_max, w.abs());
-    }
+    let lim = if t_req * w >= 0.0 { lims.0 } else { lims.1 };
     t_req.clamp(-lim, lim)
 }
 
