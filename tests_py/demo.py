@@ -1,30 +1,16 @@
-"""`make demo`: the five shipped layouts driven through the packaged FMU with fmpy.
+"""`make demo`: the report's section-5 maneuvers (5.1.1 main control unit, 5.2 complete vehicle)
+run through the packaged EvPropulsion FMU in closed loop with the third-party CommonRoad
+multi-body chassis (tests_py/vehicle/, fmpy FMU2Slave at 1 ms), one data file per case in
+tests_py/maneuvers/ (full durations; `make test` runs their [short] variants with assertions).
 
-A stand-in until the vehicle maneuvers (CommonRoad chassis) exist. For each layout file an fmpy
-FMU2Slave runs 10 s at a 1 ms communication step with TorqueRequest.External = true and this
-torque-request profile (total wheel torque, split equally over the layout's powered wheels):
-
-    0 - 1 s    ramp 0 -> +2000 N m        (drive)
-    1 - 5 s    hold +2000 N m
-    5 - 8 s    step to -800 N m           (regeneration)
-    8 - 10 s   0 N m                      (released, coasting)
-
-The wheel speeds come from a simple longitudinal car in Python, so the run is a CLOSED LOOP:
-after each step the FMU's four wheel drive torques accelerate a 1100 kg car with wheels of
-0.344 m radius (no tyre slip: all four wheels turn at v / R; the wheels' inertia 4 x 1.7 kg m^2
-adds to the mass), against aerodynamic drag (c_d A = 0.6 m^2, air 1.2 kg/m^3) and rolling
-resistance (0.01 m g); explicit Euler with the torques of the step just done. The battery
-limits stay at their defaults (250 kW discharge, -75 kW charge).
-
-What to look for: the one-motor layouts reach their motor's 100 kW limit at about 60 km/h; every
-motor adds rotor inertia (0.05 kg m^2 at ratio 9 is 4 kg m^2 at the wheels), which takes part of
-the wheel torque while the car accelerates, so awd_2x2 (four rotors) is the slowest; a torque step
-rings in the lightly damped driveshafts.
-
-Prints a summary table, writes out/demo/<layout>.png and out/demo/all_layouts.png.
+Prints a table (case, metric, the two runs of the case, the report's value where it gives one),
+writes one PNG per case in the style of the report's figures (wheel torques, slips, wheel and
+vehicle speeds, split and L2R ratios over time) to out/report/ and an index page
+out/report/index.html that shows them. Runs on 2 processes.
 """
 
 import argparse
+import html
 import os
 import pathlib
 import sys
@@ -35,204 +21,266 @@ import numpy as np
 
 matplotlib.use("Agg")  # before pyplot: no display needed
 import matplotlib.pyplot as plt  # noqa: E402
-from fmpy import extract, read_model_description  # noqa: E402
-from fmpy.fmi2 import FMU2Slave  # noqa: E402
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from vehicle import load_maneuver, maneuver_files, run_cases  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-LAYOUTS = ("rwd.toml", "fwd.toml", "awd_1x1.toml", "awd_2x2.toml", "trimotor_1f2r.toml")
 WHEELS = ("FL", "FR", "RL", "RR")
-MOTORS = ("F", "R", "FL", "FR", "RL", "RR")
+KMH = 3.6
 
-# the car (see the module doc)
-MASS = 1100.0  # kg
-R_WHEEL = 0.344  # m
-J_WHEEL = 1.7  # kg m^2 per wheel
-CDA = 0.6  # m^2
-RHO = 1.2  # kg/m^3
-F_ROLL = 0.01 * MASS * 9.81  # N
-M_EFF = MASS + 4 * J_WHEEL / R_WHEEL**2
-
-H = 1e-3
-T_END = 10.0
+# what the report says in numbers (section 5), by case and metric
+REPORT = {
+    ("5211_split_awd1x1", "front share rises at [s]"): "~0.3 (active)",
+    ("5231_split_mu_awd2x2", "peak slip, low-mu wheels"): "0.9 / 0.3",
+    ("5231_split_mu_awd2x2", "peak wheel speed, low-mu wheels [rad/s]"): "~90 / ~60 (RL)",
+    ("5231_split_mu_awd2x2", "v(12 s) [km/h]"): "~18 (without)",
+    ("5233_gradient_split_mu_awd2x2", "peak slip, low-mu wheels"): "2.3 / 1.5 (other slip def.)",
+}
 
 
-def torque_demand(t):
-    """Total wheel-torque request (N m) at time t."""
-    if t < 1.0:
-        return 2000.0 * t
-    if t < 5.0:
-        return 2000.0
-    if t < 8.0:
-        return -800.0
-    return 0.0
+# ------------------------------------------------------------------------------------ metrics
 
 
-def resistance(v):
-    """Drag and rolling resistance (N), opposing the motion; smooth through v = 0."""
-    return 0.5 * RHO * CDA * v * abs(v) + F_ROLL * np.tanh(v / 0.1)
+def low_mu(r):
+    return [p for p in WHEELS if r[f"mu.{p}"].min() < 0.5]
 
 
-def run(fmu_path, md, unzip_dir, layout, progress):
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    s = FMU2Slave(
-        guid=md.guid, unzipDirectory=unzip_dir, modelIdentifier=md.coSimulation.modelIdentifier, instanceName=layout
-    )
-    s.instantiate()
-    s.setString([vr["ParamsFile"]], [layout])
-    s.setupExperiment(startTime=0.0)
-    s.enterInitializationMode()
-    s.setBoolean([vr["TorqueRequest.External"]], [True])
-    front = s.getInteger([vr["PTparams.FrontAxle.N_motor"]])[0]
-    rear = s.getInteger([vr["PTparams.RearAxle.N_motor"]])[0]
-    s.exitInitializationMode()
-    powered = [bool(front)] * 2 + [bool(rear)] * 2
-    n_powered = sum(powered)
+def metrics(case, runs):
+    """[(metric, value of run A, value of run B)] for a case; runs = {name: Result}."""
+    names = list(runs)
+    rows = []
 
-    in_vrs = [vr[f"PT.W{p}.rotv"] for p in WHEELS] + [vr[f"TorqueRequest.{p}"] for p in WHEELS]
-    names = [f"PT.W{p}.Trq_Drive" for p in WHEELS] + ["PT.Trq_Supp2Bdy1.y", "Battery.Power", "Battery.Energy"]
-    names += [f"PT.Motor.{m}.Trq" for m in MOTORS]
-    out_vrs = [vr[n] for n in names]
-    n = round(T_END / H)
-    t = H * np.arange(n + 1)
-    y = np.zeros((n + 1, len(names)))
-    req = np.zeros((n + 1, 4))
-    v = np.zeros(n + 1)
-    y[0] = s.getReal(out_vrs)
-    for k in range(n):
-        per_wheel = torque_demand(t[k]) / n_powered
-        req[k] = [per_wheel if p else 0.0 for p in powered]
-        w = v[k] / R_WHEEL
-        s.setReal(in_vrs, [w] * 4 + list(req[k]))
-        s.doStep(t[k], H)
-        y[k + 1] = s.getReal(out_vrs)
-        drive = y[k + 1, :4].sum() / R_WHEEL
-        v[k + 1] = v[k] + H * (drive - resistance(v[k])) / M_EFF
-        if k % 500 == 0 or k == n - 1:
-            progress(layout, (k + 1) / n)
-    req[n] = req[n - 1]
-    s.terminate()
-    s.freeInstance()
-    col = {name: i for i, name in enumerate(names)}
-    motors = [m for m in MOTORS if np.any(y[:, col[f"PT.Motor.{m}.Trq"]] != 0.0)]
-    return {"t": t, "y": y, "col": col, "req": req, "v": v, "front": front, "rear": rear, "motors": motors}
+    def both(label, f, fmt="{:.1f}"):
+        vals = []
+        for n in names[:2]:
+            try:
+                vals.append(fmt.format(f(runs[n])))
+            except Exception:
+                vals.append("-")
+        rows.append((label, *vals))
+
+    kind = runs[names[0]].maneuver.plot
+    both("status", lambda r: r.status, "{}")
+    if kind == "mcu":
+        both("v(5 s) [km/h]", lambda r: r.at("vx", 5.0) * KMH)
+        both("v max [km/h]", lambda r: r["vx"].max() * KMH)
+        both("Battery.Power max [kW]", lambda r: r["Battery.Power"].max() / 1e3)
+        both("Battery.Power min [kW]", lambda r: r["Battery.Power"].min() / 1e3)
+        both("TorqueDemand min (regen) [N m]", lambda r: r["MCU.TorqueDemand"].min(), "{:.0f}")
+    elif kind == "traction":
+        for n in names:
+            r = runs[n]
+            v = np.maximum.accumulate(r["vx"] * KMH)
+            d = np.interp(10.0, v, r["MCU.TorqueDemand"]) if v.max() >= 10.0 else float("nan")
+            rows.append((f"{n}: demand at 10 km/h [N m]; v(end) [km/h]", f"{d:.0f}", f"{r['vx'][-1] * KMH:.1f}"))
+    elif kind == "split":
+        both("F2R.Front at peak demand", lambda r: r["TM.F2R.Front"][np.argmax(r["MCU.TorqueDemand"])], "{:.3f}")
+        both(
+            "front share rises at [s]",
+            lambda r: r.t[np.argmax((r["TM.F2R.Front"] > 1e-3) & (r["MCU.TorqueDemand"] > 1))],
+            "{:.3f}",
+        )
+        both("peak demand [N m]", lambda r: r["MCU.TorqueDemand"].max(), "{:.0f}")
+        both("v(end) [km/h]", lambda r: r["vx"][-1] * KMH)
+    elif kind == "tv":
+        both("L2R.Front at end", lambda r: r["TM.L2R.Front"][-1], "{:.3f}")
+        both("yaw rate at end [deg/s]", lambda r: np.degrees(r["yaw_rate"][-1]), "{:.2f}")
+        both(
+            "outer - inner torque, front, at end [N m]",
+            lambda r: r["PT.WFR.Trq_Drive"][-1] - r["PT.WFL.Trq_Drive"][-1],
+            "{:.1f}",
+        )
+        both("peak slip [-]", lambda r: max(r[f"TM.Slip.{p}"].max() for p in WHEELS), "{:.3f}")
+        both("v(end) [km/h]", lambda r: r["vx"][-1] * KMH)
+    elif kind == "slip":
+        both("peak slip, low-mu wheels", lambda r: max(r[f"TM.Slip.{p}"].max() for p in low_mu(r)), "{:.3f}")
+        both(
+            "peak wheel speed, low-mu wheels [rad/s]",
+            lambda r: max(r[f"w.{p}"][r[f"mu.{p}"] < 0.5].max() for p in low_mu(r)),
+        )
+        both("v(12 s) [km/h]", lambda r: r.at("vx", 12.0) * KMH)
+        both("v(end) [km/h]", lambda r: r["vx"][-1] * KMH)
+    return rows
 
 
-def summarize(layout, r):
-    y, c = r["y"], r["col"]
-    p = y[:, c["Battery.Power"]]
-    front = np.abs(y[:, [c["PT.WFL.Trq_Drive"], c["PT.WFR.Trq_Drive"]]]).max()
-    rear = np.abs(y[:, [c["PT.WRL.Trq_Drive"], c["PT.WRR.Trq_Drive"]]]).max()
-    return {
-        "layout": layout.removesuffix(".toml"),
-        "motors F+R": f"{r['front']}+{r['rear']}",
-        "T peak front [N m]": front,
-        "T peak rear [N m]": rear,
-        "P peak [kW]": p.max() / 1e3,
-        "P min [kW]": p.min() / 1e3,
-        "P mean [kW]": np.mean(p) / 1e3,
-        "energy [Wh]": y[-1, c["Battery.Energy"]] / 3.6e3,
-        "v(5 s) [km/h]": r["v"][round(5.0 / H)] * 3.6,
-        "v(10 s) [km/h]": r["v"][-1] * 3.6,
-    }
+# ------------------------------------------------------------------------------------ plots
+
+
+def _wheels(ax, r, fmt, ylabel, scale=1.0):
+    for p in WHEELS:
+        ax.plot(r.t, r[fmt.format(p)] * scale, lw=0.9, label=p)
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=7, ncol=4, loc="best")
+
+
+def plot_case(case, runs, path):
+    names = list(runs)
+    kind = runs[names[0]].maneuver.plot
+    man = runs[names[0]].maneuver
+    if kind == "traction":
+        fig, ax = plt.subplots(1, 1, figsize=(9, 5.5))
+        for n, r in runs.items():
+            ax.plot(r["vx"] * KMH, r["MCU.TorqueDemand"], lw=1, label=f"pedal {n[1:]} %")
+        r = runs[names[-1]]
+        ax.plot(r["vx"] * KMH, r["MCU.TorqueAvailPropulsion"], "k--", lw=0.8, label="TorqueAvailPropulsion")
+        ax.set_xlabel("vehicle speed [km/h]")
+        ax.set_ylabel("MCU.TorqueDemand [N m]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.suptitle(f"{man.report}: {man.title}", fontsize=9)
+        fig.tight_layout()
+        fig.savefig(path, dpi=80)
+        plt.close(fig)
+        return
+    rows = {
+        "mcu": ["inputs", "mcu", "speeds", "torques"],
+        "split": ["torques", "demand", "split", "slips"],
+        "tv": ["torques", "swa", "l2r", "slips", "speeds"],
+        "slip": ["slips", "torques", "speeds", "sc"],
+    }[kind]
+    fig, axes = plt.subplots(len(rows), len(names), figsize=(6.2 * len(names), 2.3 * len(rows)), sharex=True, squeeze=False)
+    for j, n in enumerate(names):
+        r = runs[n]
+        for i, what in enumerate(rows):
+            ax = axes[i, j]
+            if what == "torques":
+                _wheels(ax, r, "PT.W{}.Trq_Drive", "wheel torque [N m]")
+            elif what == "slips":
+                _wheels(ax, r, "TM.Slip.{}", "wheel slip [-]")
+            elif what == "sc":
+                _wheels(ax, r, "TM.SlipControl.{}", "slip control [N m]")
+            elif what == "speeds":
+                _wheels(ax, r, "w.{}", "wheel speed [rad/s]")
+                ax2 = ax.twinx()
+                ax2.plot(r.t, r["vx"] * KMH, "k", lw=1.2)
+                ax2.set_ylabel("vx [km/h] (black)")
+            elif what == "split":
+                ax.plot(r.t, r["TM.F2R.Front"], label="F2R.Front")
+                ax.plot(r.t, r["TM.F2R.Rear"], label="F2R.Rear")
+                ax.set_ylabel("split ratio [-]")
+                ax.set_ylim(-0.05, 1.05)
+                ax.legend(fontsize=7)
+            elif what == "l2r":
+                ax.plot(r.t, r["TM.L2R.Front"], label="L2R.Front")
+                ax.plot(r.t, r["TM.L2R.Rear"], "--", label="L2R.Rear")
+                ax.set_ylabel("left-to-right ratio [-]")
+                ax.legend(fontsize=7)
+            elif what == "demand":
+                ax.plot(r.t, r["MCU.TorqueDemand"], label="TorqueDemand")
+                ax.plot(r.t, r["MCU.TorqueAvailPropulsion"], "--", label="TorqueAvailPropulsion")
+                ax.set_ylabel("torque [N m]")
+                ax.legend(fontsize=7)
+            elif what == "swa":
+                ax.plot(r.t, np.degrees(r["swa"]), label="steering-wheel angle [deg]")
+                ax.set_ylabel("SWA [deg]")
+                ax2 = ax.twinx()
+                ax2.plot(r.t, r["vx"] * KMH, "k", lw=1.0)
+                ax2.plot(r.t, np.degrees(r["yaw_rate"]), "r", lw=0.8)
+                ax2.set_ylabel("vx [km/h] (black), yaw rate [deg/s] (red)", fontsize=7)
+            elif what == "inputs":
+                ax.plot(r.t, r["pedal"] * 100, label="gas pedal [%]")
+                ax.set_ylabel("gas pedal [%]")
+                ax2 = ax.twinx()
+                ax2.plot(r.t, r["vx"] * KMH, "k", lw=1.0)
+                ax2.set_ylabel("vx [km/h] (black)")
+            elif what == "mcu":
+                ax.plot(r.t, r["MCU.AccelRequest"], label="AccelRequest [-]")
+                ax.set_ylabel("AccelRequest [-]")
+                ax2 = ax.twinx()
+                ax2.plot(r.t, r["MCU.TorqueAvailPropulsion"], "g--", lw=0.8, label="AvailPropulsion")
+                ax2.plot(r.t, r["MCU.TorqueAvailRegen"], "m--", lw=0.8, label="AvailRegen")
+                ax2.plot(r.t, r["MCU.TorqueDemand"], "k", lw=0.9, label="TorqueDemand")
+                ax2.set_ylabel("torque [N m]")
+                ax2.legend(fontsize=6, loc="upper right")
+            ax.grid(alpha=0.3)
+        axes[0, j].set_title(f"{n}" + ("" if r.status == "ok" else f"  [{r.status}]"), fontsize=9)
+        axes[-1, j].set_xlabel("time [s]")
+    fig.suptitle(f"{man.report}: {man.title}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+# ------------------------------------------------------------------------------------ output
 
 
 def print_table(rows):
-    keys = list(rows[0])
-    widths = [max(len(k), max(len(_fmt(row[k])) for row in rows)) for k in keys]
-    print("  ".join(k.ljust(w) if i == 0 else k.rjust(w) for i, (k, w) in enumerate(zip(keys, widths))))
-    for row in rows:
-        cells = [_fmt(row[k]) for k in keys]
-        print("  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(cells, widths))))
+    head = ("case", "metric", "run A", "run B", "report")
+    widths = [max(len(h), *(len(str(r[i])) for r in rows)) for i, h in enumerate(head)]
+    line = "  ".join(h.ljust(w) for h, w in zip(head, widths))
+    print(line)
+    print("-" * len(line))
+    for r in rows:
+        print("  ".join(str(c).ljust(w) for c, w in zip(r, widths)))
 
 
-def _fmt(x):
-    return f"{x:.1f}" if isinstance(x, float) else str(x)
-
-
-def plot_layout(layout, r, path):
-    t, y, c = r["t"], r["y"], r["col"]
-    fig, ax = plt.subplots(4, 1, figsize=(10, 10), sharex=True)
-    for i, p in enumerate(WHEELS):
-        (line,) = ax[0].plot(t, y[:, c[f"PT.W{p}.Trq_Drive"]], label=f"PT.W{p}.Trq_Drive", lw=1)
-        ax[0].plot(t, r["req"][:, i], "--", color=line.get_color(), lw=0.8, label=f"TorqueRequest.{p}")
-    ax[0].set_ylabel("wheel torque [N m]")
-    ax[0].legend(ncol=4, fontsize=7)
-    for m in r["motors"]:
-        ax[1].plot(t, y[:, c[f"PT.Motor.{m}.Trq"]], label=f"PT.Motor.{m}.Trq", lw=1)
-    ax[1].plot(t, y[:, c["PT.Trq_Supp2Bdy1.y"]] / 10.0, "k:", lw=0.8, label="PT.Trq_Supp2Bdy1.y / 10")
-    ax[1].set_ylabel("torque [N m]")
-    ax[1].legend(fontsize=7)
-    ax[2].plot(t, y[:, c["Battery.Power"]] / 1e3, label="Battery.Power")
-    ax[2].axhline(250.0, color="r", ls=":", lw=0.8, label="limits")
-    ax[2].axhline(-75.0, color="r", ls=":", lw=0.8)
-    ax[2].set_ylabel("battery power [kW]")
-    ax[2].legend(fontsize=7)
-    ax[3].plot(t, r["v"] * 3.6, label="speed")
-    ax[3].set_ylabel("speed [km/h]")
-    ax3 = ax[3].twinx()
-    ax3.plot(t, y[:, c["Battery.Energy"]] / 3.6e6 * 1e3, "g", lw=1, label="Battery.Energy")
-    ax3.set_ylabel("energy [Wh]", color="g")
-    ax[3].set_xlabel("time [s]")
-    for a in ax:
-        a.grid(alpha=0.3)
-    fig.suptitle(f"EvPropulsion {layout}: torque-request profile, closed loop with a 1100 kg car")
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-
-
-def plot_all(results, path):
-    fig, ax = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
-    for layout, r in results.items():
-        t, y, c = r["t"], r["y"], r["col"]
-        name = layout.removesuffix(".toml")
-        ax[0].plot(t, r["v"] * 3.6, label=name)
-        ax[1].plot(t, y[:, c["Battery.Power"]] / 1e3, label=name, lw=1)
-        ax[2].plot(t, y[:, c["Battery.Energy"]] / 3.6e3, label=name)
-    ax[0].set_ylabel("speed [km/h]")
-    ax[1].set_ylabel("battery power [kW]")
-    ax[2].set_ylabel("battery energy [Wh]")
-    ax[2].set_xlabel("time [s]")
-    for a in ax:
-        a.grid(alpha=0.3)
-        a.legend(fontsize=8)
-    fig.suptitle("EvPropulsion: the five layouts, same torque-request profile")
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+def write_index(out, cases, table, wall):
+    parts = [
+        "<!doctype html><html><head><meta charset='utf-8'><title>EvPropulsion maneuvers</title>",
+        "<style>body{font-family:sans-serif;max-width:1400px;margin:auto}table{border-collapse:collapse}"
+        "td,th{border:1px solid #ccc;padding:2px 6px;font-size:13px}img{max-width:100%}</style></head><body>",
+        "<h1>EvPropulsion: report section 5 maneuvers with the CommonRoad multi-body chassis</h1>",
+        f"<p>fmpy FMU2Slave + CommonRoad vehicle_dynamics_mb (parameter set 2) at 1 ms; {wall:.0f} s wall time."
+        " Maneuver files: <code>tests_py/maneuvers/</code>.</p>",
+        "<table><tr><th>case</th><th>metric</th><th>run A</th><th>run B</th><th>report</th></tr>",
+    ]
+    for row in table:
+        parts.append("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in row) + "</tr>")
+    parts.append("</table>")
+    for case, (man, runs) in cases.items():
+        parts.append(f"<h2 id='{case}'>{html.escape(man.report)}: {html.escape(man.title)}</h2>")
+        parts.append(f"<p>runs: {html.escape(', '.join(runs))}; layout {html.escape(man.layout)}</p>")
+        parts.append(f"<img src='{case}.png' alt='{case}'>")
+    parts.append("</body></html>")
+    (out / "index.html").write_text("\n".join(parts))
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fmu", default=str(ROOT / "target" / "fmu" / "EvPropulsion.fmu"))
-    ap.add_argument("--out", default=str(ROOT / "out" / "demo"))
+    ap.add_argument("--out", default=str(ROOT / "out" / "report"))
+    ap.add_argument("--short", action="store_true", help="the [short] variants (as `make test`)")
+    ap.add_argument("--workers", type=int, default=None)
     args = ap.parse_args(argv)
     if not os.path.isfile(args.fmu):
         sys.exit(f"{args.fmu} not found: run `make fmu` first")
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    md = read_model_description(args.fmu)
-    unzip_dir = extract(args.fmu)
-    tty = sys.stdout.isatty()
-
-    def progress(layout, frac):
-        if tty:
-            bar = "#" * int(30 * frac)
-            print(f"\r  {layout:<20} [{bar:<30}] {100 * frac:5.1f} %", end="", flush=True)
-
-    print(f"EvPropulsion demo: {len(LAYOUTS)} layouts x {T_END:g} s at {H * 1e3:g} ms (fmpy, closed loop)")
-    results = {}
+    files = maneuver_files()
     start = time.perf_counter()
-    for i, layout in enumerate(LAYOUTS):
-        t0 = time.perf_counter()
-        results[layout] = run(args.fmu, md, unzip_dir, layout, progress)
-        plot_layout(layout, results[layout], out / f"{layout.removesuffix('.toml')}.png")
-        end = "\n" if tty else ""
-        print(f"{end}  [{i + 1}/{len(LAYOUTS)}] {layout:<20} done in {time.perf_counter() - t0:.1f} s", flush=True)
-    plot_all(results, out / "all_layouts.png")
+
+    def progress(done, total, label):
+        n = 30
+        k = int(n * done / max(total, 1))
+        el = time.perf_counter() - start
+        print(f"\r[{'#' * k}{'.' * (n - k)}] {done}/{total} {el:5.0f} s  {label:<55}", end="", flush=True)
+
+    print(f"EvPropulsion demo: {len(files)} cases of report section 5, FMU + CommonRoad chassis at 1 ms")
+    results = run_cases(files, args.fmu, short=args.short, workers=args.workers, progress=progress)
     print()
-    print_table([summarize(layout, r) for layout, r in results.items()])
-    print(f"\nplots in {out}/ ({len(LAYOUTS) + 1} PNG files); total {time.perf_counter() - start:.1f} s")
+    cases, table = {}, []
+    for f in files:
+        man = next(iter(load_maneuver(f, short=args.short).values()))
+        runs = {run: r for (c, run), r in results.items() if c == f.stem}
+        cases[f.stem] = (man, runs)
+        names = list(runs)
+        label = f"{f.stem} ({' | '.join(names[:2])})"
+        for metric, *vals in metrics(f.stem, runs):
+            table.append((label, metric, *vals, REPORT.get((f.stem, metric), "")))
+            label = ""
+        for n in names[2:]:
+            table.append(("", f"{n}: status", runs[n].status, "", ""))
+        plot_case(f.stem, runs, out / f"{f.stem}.png")
+    wall = time.perf_counter() - start
+    print()
+    print_table(table)
+    write_index(out, cases, table, wall)
+    sim = sum(r.t[-1] for r in results.values())
+    print(f"\n{len(results)} runs, {sim:.0f} s simulated in {wall:.0f} s wall; {len(cases)} PNG files and index.html in {out}/")
+    bad = [k for k, r in results.items() if r.status != "ok" and k != ("5212a_split_awd2x2", "active_sc_off")]
+    if bad:
+        sys.exit(f"unexpected early ends: {bad}")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,298 @@
+"""Co-simulation (a): the EvPropulsion FMU as an fmpy FMU2Slave and the CommonRoad chassis in one
+Python loop at the maneuver's communication step (1 ms).
+
+Per step k (t_k = k dt), Gauss-Seidel, FMU first:
+
+    1. FMU inputs := driver (pedal, steering-wheel angle at t_k) and chassis state at t_k
+       (Vehicle.vx, Vehicle.YawRate, PT.W*.rotv)
+    2. fmi2DoStep(t_k, dt)            -> the FMU's outputs at t_{k+1}
+    3. chassis.step(dt, PT.W*.Trq_Drive (+ brakes), SWA(t_k)) -> chassis state at t_{k+1}
+
+So the chassis integrates over [t_k, t_{k+1}] with the torques the FMU produced over that
+interval from the wheel speeds at t_k (held), and no step of delay is added. A master that steps
+both FMUs in parallel (Jacobi, as libcosim does) instead feeds the chassis the torques of the
+previous step: one dt of delay.
+
+Before initialization ends the FMU gets the layout (`ParamsFile`), the chassis's vehicle
+parameters (so both describe one car), the maneuver's `[fmu]` start values and the first inputs.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+from .chassis import WHEELS, Chassis, SpinOut
+
+# FMU outputs recorded every step (those absent from the FMU are skipped)
+FMU_OUTPUTS = (
+    [f"PT.W{p}.Trq_Drive" for p in WHEELS]
+    + ["PT.Trq_Supp2Bdy1.y", "Battery.Power", "Battery.Energy"]
+    + ["MCU.AccelRequest", "MCU.TorqueDemand", "MCU.TorqueAvailPropulsion", "MCU.TorqueAvailRegen"]
+    + ["TM.F2R.Front", "TM.F2R.Rear", "TM.L2R.Front", "TM.L2R.Rear"]
+    + [f"TM.Slip.{p}" for p in WHEELS]
+    + [f"TM.SlipControl.{p}" for p in WHEELS]
+    + [f"TM.WheelRequest.{p}" for p in WHEELS]
+)
+# chassis quantities recorded every step
+CHASSIS_COLS = (
+    ["vx", "vy", "yaw_rate", "yaw", "x", "y", "s", "steer", "ax", "grade"]
+    + [f"w.{p}" for p in WHEELS]
+    + [f"slip.{p}" for p in WHEELS]
+    + [f"mu.{p}" for p in WHEELS]
+    + [f"brake.{p}" for p in WHEELS]
+    + ["pedal", "swa", "substeps"]
+)
+FMU_INPUTS = ["Driver.GasPedal", "Driver.SteeringWheelAngle", "Vehicle.vx", "Vehicle.YawRate"] + [
+    f"PT.W{p}.rotv" for p in WHEELS
+]
+
+
+@dataclass
+class Result:
+    """One run: `t` (s) and columns by name (`r["vx"]`, `r["PT.WRL.Trq_Drive"]`, ...), row i at t[i].
+    status: "ok", or why it ended early (spin-out, rolled backwards, NaN, FMU error)."""
+
+    case: str
+    run: str
+    maneuver: object
+    t: np.ndarray
+    data: np.ndarray
+    cols: dict
+    status: str = "ok"
+    wall_time: float = 0.0
+    fmu_log: list = field(default_factory=list)
+
+    def __getitem__(self, name):
+        return self.data[:, self.cols[name]]
+
+    def __contains__(self, name):
+        return name in self.cols
+
+    def at(self, name, t):
+        """Value of column `name` at time t (nearest sample)."""
+        i = min(int(round(t / self.maneuver.dt)), len(self.t) - 1)
+        return self.data[i, self.cols[name]]
+
+    @property
+    def completed(self):
+        return self.status == "ok"
+
+
+class FmuHandle:
+    """The packaged FMU, extracted once, for many runs."""
+
+    def __init__(self, fmu_path, unzip_dir=None):
+        self.path = str(fmu_path)
+        self.md = read_model_description(self.path, validate=False)
+        self.unzip_dir = unzip_dir or extract(self.path)
+        self.var = {v.name: v for v in self.md.modelVariables}
+
+
+def _set(slave, var, values):
+    by_type = {}
+    for name, value in values.items():
+        v = var[name]
+        by_type.setdefault(v.type, ([], []))
+        by_type[v.type][0].append(v.valueReference)
+        by_type[v.type][1].append(value)
+    for ty, (vrs, vals) in by_type.items():
+        if ty == "Boolean":
+            vals = [bool(x) for x in vals]
+        {"Real": slave.setReal, "Integer": slave.setInteger, "Boolean": slave.setBoolean, "String": slave.setString}[ty](
+            vrs, vals
+        )
+
+
+def run_maneuver(man, fmu, progress=None, substeps="auto"):
+    """Runs one Maneuver through the FMU (an FmuHandle) and the chassis; returns a Result.
+    progress(frac) is called every 0.5 s of simulated time."""
+    wall0 = time.perf_counter()
+    dt, n = man.dt, man.n_steps
+    chassis = Chassis(
+        parameter_set=man.parameter_set,
+        road=man.road,
+        steering_ratio=man.steering_ratio,
+        v0=man.v0,
+        substeps=substeps,
+    )
+    var = fmu.var
+    unknown = [k for k in man.fmu if k not in var]
+    if unknown:
+        raise KeyError(f"{man.case}: unknown FMU variables {unknown}")
+    out_names = [nm for nm in FMU_OUTPUTS if nm in var]
+    s = FMU2Slave(
+        guid=fmu.md.guid,
+        unzipDirectory=fmu.unzip_dir,
+        modelIdentifier=fmu.md.coSimulation.modelIdentifier,
+        instanceName=f"{man.case}:{man.run}",
+    )
+    log = []
+    s.instantiate()
+    try:
+        s.setString([var["ParamsFile"].valueReference], [man.layout])
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        start = dict(chassis.fmu_parameters())
+        start.update(chassis.fmu_inputs())
+        start["Driver.GasPedal"] = man.pedal(0.0)
+        start["Driver.SteeringWheelAngle"] = man.steering(0.0)
+        start.update(man.fmu)
+        _set(s, var, start)
+        s.exitInitializationMode()
+
+        # direct ctypes calls with prebuilt arrays: fmpy's setReal/getReal build them per call
+        in_vr = (ctypes.c_uint * len(FMU_INPUTS))(*[var[nm].valueReference for nm in FMU_INPUTS])
+        in_val = (ctypes.c_double * len(FMU_INPUTS))()
+        out_vr = (ctypes.c_uint * len(out_names))(*[var[nm].valueReference for nm in out_names])
+        out_val = (ctypes.c_double * len(out_names))()
+        n_in, n_out = len(FMU_INPUTS), len(out_names)
+        comp = s.component
+        set_real, get_real, do_step = s.fmi2SetReal, s.fmi2GetReal, s.fmi2DoStep
+
+        cols = {nm: i for i, nm in enumerate(CHASSIS_COLS + out_names)}
+        nc = len(CHASSIS_COLS)
+        data = np.full((n + 1, len(cols)), np.nan)
+        i_trq = [cols[f"PT.W{p}.Trq_Drive"] - nc for p in WHEELS]
+
+        def record(k, st, pedal, swa, brake, nsub):
+            row = data[k]
+            row[0:10] = (st.vx, st.vy, st.yaw_rate, st.yaw, st.x, st.y, st.s, st.steer, st.ax, st.grade)
+            row[10:14] = st.wheel_speed
+            row[14:18] = st.slip
+            row[18:22] = st.mu
+            row[22:26] = brake
+            row[26:29] = (pedal, swa, nsub)
+
+        get_real(comp, out_vr, n_out, out_val)
+        data[0, nc:] = out_val
+        st = chassis.state
+        status = "ok"
+        last = 0
+        brake = (0.0, 0.0, 0.0, 0.0)
+        for k in range(n):
+            t = k * dt
+            pedal = man.pedal(t)
+            swa = man.steering(t)
+            in_val[0] = pedal
+            in_val[1] = swa
+            in_val[2] = st.vx
+            in_val[3] = st.yaw_rate
+            in_val[4], in_val[5], in_val[6], in_val[7] = st.wheel_speed
+            record(k, st, pedal, swa, brake, chassis.last_substeps)
+            if set_real(comp, in_vr, n_in, in_val) > 1 or do_step(comp, t, dt, 1) > 1:
+                status = f"FMU error at t = {t:.3f} s"
+                break
+            get_real(comp, out_vr, n_out, out_val)
+            data[k + 1, nc:] = out_val
+            trq = [out_val[i] for i in i_trq]
+            if any(math.isnan(v) for v in out_val):
+                status = f"NaN in the FMU outputs at t = {t + dt:.3f} s"
+                last = k + 1
+                break
+            decel = man.brake(t)
+            brake = chassis.brake_torques(decel if st.vx > man.brake_release_below else 0.0)
+            try:
+                st = chassis.step(dt, [a + b for a, b in zip(trq, brake)], swa)
+            except SpinOut as e:
+                status = e.reason + f" at t = {e.t:.3f} s"
+                last = k
+                break
+            if math.isnan(st.vx):
+                status = f"NaN in the chassis at t = {t + dt:.3f} s"
+                last = k
+                break
+            last = k + 1
+            if progress is not None and (k + 1) % 500 == 0:
+                progress((k + 1) / n)
+        else:
+            record(n, st, man.pedal(n * dt), man.steering(n * dt), brake, chassis.last_substeps)
+        if status == "ok":
+            last = n
+        else:
+            record(last, st, man.pedal(last * dt), man.steering(last * dt), brake, chassis.last_substeps)
+        s.terminate()
+    finally:
+        s.freeInstance()
+    data = data[: last + 1]
+    if progress is not None:
+        progress(1.0)
+    return Result(
+        case=man.case,
+        run=man.run,
+        maneuver=man,
+        t=dt * np.arange(last + 1),
+        data=data,
+        cols=cols,
+        status=status,
+        wall_time=time.perf_counter() - wall0,
+        fmu_log=log,
+    )
+
+
+# ----------------------------------------------------------------------------------------- many runs
+
+_WORKER_FMU = {}  # per worker process: fmu path -> FmuHandle (extracted once per process)
+
+
+def _run_one(task):
+    path, run, short, fmu_path, unzip_dir = task
+    from .maneuver import load_maneuver
+
+    fmu = _WORKER_FMU.get(fmu_path)
+    if fmu is None:
+        fmu = _WORKER_FMU[fmu_path] = FmuHandle(fmu_path, unzip_dir)
+    man = load_maneuver(path, short=short)[run]
+    return run_maneuver(man, fmu)
+
+
+def run_cases(paths, fmu_path, short=False, workers=None, progress=None):
+    """Runs every run of every maneuver file in `paths`, on `workers` processes (default: the
+    CPU count, at most 2 here), and returns {(case, run): Result} in file order.
+    progress(done, total, label) is called as runs finish."""
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    import os
+
+    from .maneuver import load_maneuver
+
+    handle = FmuHandle(fmu_path)  # extracted once, shared by the workers
+    tasks = []
+    for p in paths:
+        for run in load_maneuver(p, short=short):
+            tasks.append((str(p), run, short, str(fmu_path), handle.unzip_dir))
+    workers = workers or min(2, os.cpu_count() or 1)
+    results = {}
+    done = 0
+    if progress:
+        progress(0, len(tasks), "")
+    if workers <= 1:
+        for task in tasks:
+            r = _run_one(task)
+            results[(r.case, r.run)] = r
+            done += 1
+            if progress:
+                progress(done, len(tasks), f"{r.case}:{r.run}")
+    else:
+        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as ex:
+            futures = [ex.submit(_run_one, t) for t in tasks]
+            for fut in cf.as_completed(futures):
+                r = fut.result()
+                results[(r.case, r.run)] = r
+                done += 1
+                if progress:
+                    progress(done, len(tasks), f"{r.case}:{r.run}")
+    order = [(pathlib_stem(t[0]), t[1]) for t in tasks]
+    return {k: results[k] for k in order}
+
+
+def pathlib_stem(p):
+    import pathlib
+
+    return pathlib.Path(p).stem

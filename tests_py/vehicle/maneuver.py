@@ -1,0 +1,182 @@
+"""Maneuvers as data: one TOML file per report case in tests_py/maneuvers/.
+
+A file (every key but `title`, `layout`, `duration` and `pedal` optional):
+
+    title = "..."                    # one line
+    report = "5.2.3.1, figures 56-60"
+    layout = "awd_2x2.toml"           # the FMU's ParamsFile
+    duration = 16.0                   # s
+    v0 = 0.5                          # m/s, initial speed (> 0.1: the model's dynamic branch)
+    dt = 0.001                        # s, communication step
+    parameter_set = 2                 # CommonRoad vehicle parameter set
+    steering_ratio = 15.0             # steering-wheel angle / road-wheel angle (chassis and FMU)
+    plot = "slip"                     # figure style: mcu, traction, split, tv, slip
+
+    [fmu]                             # FMU start values by FMI name: parameters, constant inputs
+    T_split_F2R_passive = 0.6
+
+    [pedal]                           # Driver.GasPedal: piecewise linear in t, held after
+    t = [0.0, 0.2, 16.0]
+    u = [0.0, 0.35, 0.35]
+    [[pedal.sine]]                    # optional oscillations added on top (result clamped 0..1)
+    t_start = 5.2; t_end = 10.0; amplitude = 0.075; hz = 0.5
+
+    [steering]                        # Driver.SteeringWheelAngle, degrees, + left; piecewise linear
+    t = [0.0, 3.0, 8.0]
+    deg = [0.0, 0.0, 90.0]
+
+    [brake]                           # chassis friction brakes (the FMU has none): requested
+    t = [24.0, 24.2, 30.0]            # deceleration in m/s^2, piecewise linear, released while
+    decel = [0.0, 5.0, 5.0]           # vx < release_below (m/s)
+    release_below = 0.8
+
+    [road]                            # see chassis.Road
+    mu = 1.0
+    grades = [[0.0, 0.0], [10.0, 0.15]]
+    [[road.patches]]
+    s_start = 30.0; s_end = 80.0; track = "left"; mu = 0.1
+
+    [runs.without]                    # the runs of the case; each is the file with its table
+    fmu = { SC_active = false }       # merged over it (nested tables merge, other values replace)
+    [runs.with]
+    fmu = { SC_active = true }
+
+    [short]                           # merged over the file for the pytest suite's variant
+    duration = 8.0
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import pathlib
+import tomllib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .chassis import Road
+
+MANEUVER_DIR = pathlib.Path(__file__).resolve().parents[1] / "maneuvers"
+
+
+def maneuver_files():
+    """The maneuver files, sorted by name (their names start with the report's section)."""
+    return sorted(MANEUVER_DIR.glob("*.toml"))
+
+
+def _merge(base, over):
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+class Profile:
+    """Piecewise-linear time profile (held outside its range) plus optional sines."""
+
+    def __init__(self, t, v, sines=(), lo=-math.inf, hi=math.inf):
+        self.t = np.asarray(t, float)
+        self.v = np.asarray(v, float)
+        if self.t.shape != self.v.shape or self.t.size == 0 or np.any(np.diff(self.t) < 0):
+            raise ValueError("a profile needs equally long t and value lists, t non-decreasing")
+        self.sines = [(s["t_start"], s["t_end"], s["amplitude"], s["hz"]) for s in sines]
+        self.lo, self.hi = lo, hi
+
+    def __call__(self, t):
+        v = float(np.interp(t, self.t, self.v))
+        for t0, t1, amp, hz in self.sines:
+            if t0 <= t < t1:
+                v += amp * math.sin(2 * math.pi * hz * (t - t0))
+        return min(max(v, self.lo), self.hi)
+
+    def sample(self, t):
+        return np.array([self(ti) for ti in t])
+
+
+ZERO = Profile([0.0], [0.0])
+
+
+@dataclass
+class Maneuver:
+    """One run of a case: the file merged with one of its runs."""
+
+    case: str  # file stem
+    run: str  # run name
+    title: str
+    report: str
+    layout: str
+    duration: float
+    v0: float
+    dt: float
+    parameter_set: int
+    steering_ratio: float
+    plot: str
+    fmu: dict
+    pedal: Profile
+    steering: Profile  # rad
+    brake: Profile  # m/s^2
+    brake_release_below: float
+    road: Road
+    raw: dict = field(repr=False, default_factory=dict)
+
+    @property
+    def n_steps(self):
+        return round(self.duration / self.dt)
+
+
+_KNOWN = {
+    "title", "report", "layout", "duration", "v0", "dt", "parameter_set", "steering_ratio", "plot",
+    "fmu", "pedal", "steering", "brake", "road", "runs", "short", "notes",
+}  # fmt: skip
+
+
+def load_maneuver(path, short=False):
+    """{run name: Maneuver} of a case file (`short`: with its [short] table merged in)."""
+    path = pathlib.Path(path)
+    if not path.is_absolute() and not path.exists():
+        path = MANEUVER_DIR / path
+    with open(path, "rb") as f:
+        raw = tomllib.load(f)
+    unknown = set(raw) - _KNOWN
+    if unknown:
+        raise ValueError(f"{path.name}: unknown keys {sorted(unknown)}")
+    base = {k: v for k, v in raw.items() if k not in ("runs", "short")}
+    if short and "short" in raw:
+        base = _merge(base, raw["short"])
+    runs = raw.get("runs") or {"run": {}}
+    out = {}
+    for name, over in runs.items():
+        d = _merge(base, over)
+        out[name] = _build(path.stem, name, d)
+    return out
+
+
+def _build(case, run, d):
+    pedal = d["pedal"]
+    st = d.get("steering")
+    br = d.get("brake")
+    road = d.get("road", {})
+    return Maneuver(
+        case=case,
+        run=run,
+        title=d["title"],
+        report=d.get("report", ""),
+        layout=d["layout"],
+        duration=float(d["duration"]),
+        v0=float(d.get("v0", 0.5)),
+        dt=float(d.get("dt", 0.001)),
+        parameter_set=int(d.get("parameter_set", 2)),
+        steering_ratio=float(d.get("steering_ratio", 15.0)),
+        plot=d.get("plot", "split"),
+        fmu=dict(d.get("fmu", {})),
+        pedal=Profile(pedal["t"], pedal["u"], pedal.get("sine", ()), 0.0, 1.0),
+        steering=Profile(st["t"], np.radians(st["deg"])) if st else ZERO,
+        brake=Profile(br["t"], br["decel"], lo=0.0) if br else ZERO,
+        brake_release_below=float(br.get("release_below", 0.5)) if br else 0.0,
+        road=Road(mu=road.get("mu", 1.0), patches=road.get("patches", []), grades=road.get("grades", [])),
+        raw=d,
+    )
