@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 FMU := target/fmu/EvPropulsion.fmu
 
-.PHONY: all setup sysdeps venv fmu demo test test-rust test-py maps docs clippy fmt clean bench
+.PHONY: all setup sysdeps venv fmu demo test test-rust test-py memcheck maps docs clippy fmt clean bench
 
 all: fmu
 
@@ -44,6 +44,25 @@ test: setup fmu
 	cargo clippy --workspace --all-targets -- -D warnings
 	cargo test --workspace --all-targets
 	$(PY) -m pytest tests_py -q
+	$(MAKE) --no-print-directory memcheck
+
+# Memory safety (issue 7): valgrind on a Rust host that loads the packaged FMU (tests/host.rs),
+# on the call-sequence fuzzer in process (300 sequences), and on an fmpy run of the FMU
+# (tests_py/memcheck_fmpy.py; the interpreter's own noise is suppressed by valgrind/python.supp,
+# which never matches a frame of the FMU). Fails on any error or definitely lost block.
+VALGRIND := valgrind --error-exitcode=1 --leak-check=full --errors-for-leak-kinds=definite --show-leak-kinds=definite
+memcheck: sysdeps venv fmu
+	@command -v valgrind >/dev/null || { echo "installing valgrind"; \
+		if [ "$$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq valgrind; \
+		else sudo apt-get update -qq && sudo apt-get install -y -qq valgrind; fi; }
+	@set -e; for t in host fuzz_calls; do \
+		bin=$$(cargo test -q --test $$t --no-run --message-format=json | python3 -c \
+			'import json, sys; print([j["executable"] for j in map(json.loads, sys.stdin) if j.get("executable")][0])'); \
+		echo "== valgrind: tests/$$t.rs ($$bin)"; \
+		FUZZ_CASES=300 $(VALGRIND) $$bin --test-threads=1; \
+	done
+	@echo "== valgrind: fmpy run (tests_py/memcheck_fmpy.py)"
+	PYTHONMALLOC=malloc $(VALGRIND) --suppressions=valgrind/python.supp $(PY) tests_py/memcheck_fmpy.py
 
 demo: venv fmu
 	$(PY) tests_py/demo.py

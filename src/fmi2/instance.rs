@@ -215,9 +215,11 @@ impl Instance {
             self.log_on = [on; 5];
             return Ok(FMI2_OK);
         }
+        // on a copy: a call rejected for an unknown category changes nothing
+        let mut log_on = self.log_on;
         for c in categories {
             match LOG_CATEGORIES.iter().position(|n| n.as_bytes() == c.to_bytes()) {
-                Some(i) => self.log_on[i] = on,
+                Some(i) => log_on[i] = on,
                 None => {
                     let name = c.to_string_lossy();
                     return Err(self.error(format_args!(
@@ -227,6 +229,7 @@ impl Instance {
                 }
             }
         }
+        self.log_on = log_on;
         Ok(FMI2_OK)
     }
 

@@ -23,6 +23,8 @@ use super::vars::Vars;
 pub enum StepError {
     /// h not finite or not > 0
     BadStepSize(f64),
+    /// h longer than MAX_TICKS_PER_STEP control ticks
+    StepTooLong { h: f64, max: f64 },
     /// the host's communication point is not the FMU's time
     TimeMismatch { expected: f64, got: f64 },
 }
@@ -31,12 +33,20 @@ impl std::fmt::Display for StepError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             StepError::BadStepSize(h) => write!(f, "communicationStepSize = {h} must be a finite number > 0"),
+            StepError::StepTooLong { h, max } => write!(
+                f,
+                "communicationStepSize = {h} s is longer than {MAX_TICKS_PER_STEP} control ticks ({max} s): a step must return in bounded time"
+            ),
             StepError::TimeMismatch { expected, got } => {
                 write!(f, "currentCommunicationPoint = {got} s does not match the FMU's time {expected} s")
             }
         }
     }
 }
+
+/// Longest communication step, in control ticks (1000 s at the default 1 ms tick): a step runs
+/// tick by tick, so this bounds the time one fmi2DoStep can take (about 0.5 s of CPU).
+pub const MAX_TICKS_PER_STEP: f64 = 1e6;
 
 /// Largest difference between the host's communication point and the FMU's time that is taken as
 /// rounding in the host's time arithmetic (s).
@@ -173,6 +183,10 @@ impl Model {
         if !(h.is_finite() && h > 0.0) {
             return Err(StepError::BadStepSize(h));
         }
+        let max = MAX_TICKS_PER_STEP * self.vars.params.ts_control;
+        if h > max {
+            return Err(StepError::StepTooLong { h, max });
+        }
         if !t.is_finite() || (t - self.t).abs() > TIME_TOLERANCE {
             return Err(StepError::TimeMismatch { expected: self.t, got: t });
         }
@@ -266,6 +280,7 @@ mod tests {
         assert_eq!(m.do_step(0.0, 0.0), Err(StepError::BadStepSize(0.0)));
         assert!(matches!(m.do_step(0.0, f64::NAN), Err(StepError::BadStepSize(_))));
         assert!(matches!(m.do_step(0.5, 0.001), Err(StepError::TimeMismatch { .. })));
+        assert!(matches!(m.do_step(0.0, 1e9), Err(StepError::StepTooLong { .. })));
         m.do_step(0.0, 1.0).unwrap();
         assert!(m.vars.outputs.wheel_torque.iter().all(|t| t.is_finite()));
     }
