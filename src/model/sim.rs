@@ -116,8 +116,8 @@ impl Model {
     /// even with external torque requests (which then go to the powertrain unsmoothed).
     fn tick(&mut self) {
         let v = &mut self.vars;
-        let veh = if v.params.external_veh_params { &v.inputs.vehicle } else { &v.params.vehicle };
         let (inp, p, out) = (&v.inputs, &v.params, &mut v.outputs);
+        let veh = super::vars::vehicle_in_force(p, inp);
         let ts = p.ts_control;
         if let Some(m) = DrivingMode::from_i32(inp.driving_mode) {
             self.mode = m;
@@ -283,6 +283,24 @@ mod tests {
         assert!(matches!(m.do_step(0.0, 1e9), Err(StepError::StepTooLong { .. })));
         m.do_step(0.0, 1.0).unwrap();
         assert!(m.vars.outputs.wheel_torque.iter().all(|t| t.is_finite()));
+    }
+
+    #[test]
+    fn external_vehicle_parameters_replace_the_parameters() {
+        // slip uses the wheel radius in force: 10 m/s with the wheels at 10/0.344 rad/s rolls
+        // freely on the parameter's radius, and slips 0.5 on a 0.688 m input radius
+        let run = |external: bool| {
+            let mut v = shipped("awd_2x2.toml").unwrap();
+            v.params.external_veh_params = external;
+            v.inputs.vehicle.wheel_radius = 2.0 * 0.344;
+            v.inputs.vx = 10.0;
+            v.inputs.wheel_speed = [10.0 / 0.344; 4];
+            let mut m = Model::new(v, 0.0).unwrap();
+            m.do_step(0.0, 0.001).unwrap();
+            m.vars.outputs.slip[0]
+        };
+        assert!(run(false).abs() < 1e-12);
+        assert!((run(true) - 0.5).abs() < 1e-12, "{}", run(true));
     }
 
     #[test]

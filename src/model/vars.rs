@@ -236,6 +236,16 @@ pub struct Outputs {
     pub slip_control: [f64; 4],
 }
 
+/// The vehicle parameters in force: `VehicleParamsIn.*` when EXTERNAL_VEH_PARAMS_FLAG is set,
+/// else the parameters (report table 1). Takes the two parts so callers can hold other borrows.
+pub fn vehicle_in_force<'a>(p: &'a Params, inp: &'a Inputs) -> &'a VehicleParams {
+    if p.external_veh_params {
+        &inp.vehicle
+    } else {
+        &p.vehicle
+    }
+}
+
 /// All FMI-visible values.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Vars {
@@ -256,10 +266,6 @@ impl Vars {
 
     /// The vehicle parameters in force: the inputs when EXTERNAL_VEH_PARAMS_FLAG is set.
     pub fn vehicle(&self) -> &VehicleParams {
-        if self.params.external_veh_params {
-            &self.inputs.vehicle
-        } else {
-            &self.params.vehicle
-        }
+        vehicle_in_force(&self.params, &self.inputs)
     }
 }
