@@ -62,8 +62,6 @@ pub mod mask {
     pub const SET: u32 = m(&[Instantiated, InitializationMode, StepComplete]);
     pub const FMU_STATE: u32 =
         m(&[Instantiated, InitializationMode, StepComplete, StepFailed, StepCanceled, Terminated, Error]);
-    /// Also from a fresh instance, to continue a saved run.
-    pub const FREE_FMU_STATE: u32 = FMU_STATE;
     pub const DIRECTIONAL_DERIVATIVE: u32 =
         m(&[InitializationMode, StepComplete, StepFailed, StepCanceled, Terminated, Error]);
     pub const SET_REAL_INPUT_DERIVATIVES: u32 = m(&[Instantiated, InitializationMode, StepComplete]);

@@ -518,7 +518,7 @@ pub unsafe extern "C" fn fmi2SetFMUstate(c: Fmi2Component, state: Fmi2FmuState) 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2FreeFMUstate(c: Fmi2Component, state: *mut Fmi2FmuState) -> Fmi2Status {
     unsafe {
-        guard(c, "fmi2FreeFMUstate", mask::FREE_FMU_STATE, |i| {
+        guard(c, "fmi2FreeFMUstate", mask::FMU_STATE, |i| {
             if state.is_null() || (*state).is_null() {
                 return Ok(FMI2_OK); // nothing to free
             }
