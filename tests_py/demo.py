@@ -99,9 +99,22 @@ def metrics(case, runs):
             "peak wheel speed, low-mu wheels [rad/s]",
             lambda r: max(r[f"w.{p}"][r[f"mu.{p}"] < 0.5].max() for p in low_mu(r)),
         )
+        both("slip above the band 0.5 s into the patch [-]", band_excess_after_half_second, "{:.3f}")
         both("v(12 s) [km/h]", lambda r: r.at("vx", 12.0) * KMH)
         both("v(end) [km/h]", lambda r: r["vx"][-1] * KMH)
     return rows
+
+
+def band_excess_after_half_second(r):
+    """Largest slip of the low-mu wheels above the allowed band (Slip_threshold 0.08 + 0.06 x pedal)
+    from 0.5 s after each enters the patch until it leaves it (issue 5: < 0.01 with slip control)."""
+    allowed = 0.08 + 0.06 * r["pedal"]
+    worst = -np.inf
+    for p in low_mu(r):
+        on = r[f"mu.{p}"] < 0.5
+        late = on & (r.t >= r.t[np.argmax(on)] + 0.5)
+        worst = max(worst, (r[f"TM.Slip.{p}"][late] - allowed[late]).max())
+    return worst
 
 
 # ------------------------------------------------------------------------------------ plots

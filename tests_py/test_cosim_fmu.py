@@ -31,8 +31,11 @@ an ulp at some steps.
    times closer to vx_a(t_k-1) than to vx_a(t_k)); measured 0.97 and 1.06 h max|ax|; asserted |vx_b - vx_a| <= 1.5 h max|ax| (margin
    for the closed loops) and <= 0.5 % of the top speed (measured 0.043 % and 0.019 %). The wheel torques differ by what the
    delay changes in the loops that feed back wheel speed (driveshaft damping, slip control on the
-   slipping wheels): measured up to 1.4 % of the run's peak torque (front wheels of the AWD 1x1
-   ramp, slip-controlled at up to 19 % slip), asserted 3 % of the peak; in the cornering case the yaw
+   slipping wheels): measured up to 4.6 % of the run's peak torque (front wheels of the AWD 1x1
+   ramp, slip-controlled at up to 18 % slip, where the controller engages and releases within
+   the first 0.3 s; the faster the loop, the more one step of delay changes it: 1.4 % with the
+   report's single 0.1 s filter in the loop instead of Arbitration.TauSlipControl = 0.02 s),
+   asserted 6 % of the peak; in the cornering case the yaw
    rate within 1 % of its peak (measured 0.04 %).
 """
 
@@ -204,7 +207,7 @@ def test_a_and_b_agree_within_the_coupling_tolerance(runs):
         ta, tb = a[f"PT.W{p}.Trq_Drive"][k], b[f"PT.W{p}.Trq_Drive"][k]
         peak = np.abs(ta).max()
         assert peak > 50.0
-        assert np.abs(tb - ta).max() <= 0.03 * peak, (p, np.abs(tb - ta).max() / peak)
+        assert np.abs(tb - ta).max() <= 0.06 * peak, (p, np.abs(tb - ta).max() / peak)
     # yaw rate, when cornering (straight ahead it is a few mrad/s of model asymmetry)
     if man.steering(man.duration) != 0.0:
         peak = np.abs(a["yaw_rate"][k]).max()

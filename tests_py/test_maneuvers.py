@@ -342,11 +342,6 @@ def test_fig57_61_66_slip_control_halves_the_peak_slip_of_the_low_mu_wheels(resu
         assert (on[f"TM.SlipControl.{p}"] >= 0).any()
 
 
-# time after a wheel enters the patch from which its slip must be in the band: the report's 0.5 s,
-# and 1.0 s where the model as built needs longer (see the test's xfail message)
-SETTLE_MODEL = {"5231_split_mu_awd2x2": 0.5, "5232_split_mu_awd1x1": 1.0, "5233_gradient_split_mu_awd2x2": 1.0}
-
-
 def band_excess(r, settle):
     """Largest slip above the allowed band (Slip_threshold 0.08 + 0.06 x pedal) of the low-mu
     wheels, from `settle` s after each enters the patch until it leaves it."""
@@ -363,29 +358,60 @@ def band_excess(r, settle):
 
 @pytest.mark.parametrize("case", SLIP_CASES)
 def test_fig57_61_66_slip_stays_in_the_allowed_band_after_half_a_second_on_the_patch(results, case):
-    """Within the band + 0.01 (the 1 ms exchange and the slip's rounding)."""
+    """Within the band + 0.01 (the 1 ms exchange and the slip's rounding) from 0.5 s after each
+    low-mu wheel enters the patch until it leaves it (measured: at most 0.002 above)."""
     on = runs_of(results, case)["with"]
-    assert band_excess(on, SETTLE_MODEL[case]) < 0.01
-    excess = band_excess(on, 0.5)
-    if excess >= 0.01:
-        pytest.xfail(
-            f"0.5 s after entering the patch the slip is still {excess:.3f} above the band: with the"
-            " drive cut to 0 the wheel spins down on ice against the motor's reflected rotor inertia"
-            " (0.05 kg m^2 x 9^2 = 4 kg m^2, vs. the wheel's 1.7); in the band after 1.0 s"
-        )
+    assert band_excess(on, 0.5) < 0.01
+    # and the controller does not overshoot into a limit cycle below the band either
+    for p in low_mu_wheels(on):
+        on_patch = on[f"mu.{p}"] < 0.5
+        late = on_patch & (on.t >= on.t[np.argmax(on_patch)] + 1.0)
+        assert np.mean(np.abs(on[f"TM.Slip.{p}"][late] - (0.08 + 0.06 * on["pedal"][late]))) < 0.01
 
 
-@pytest.mark.parametrize("case", SLIP_CASES)
-def test_fig59_60_63_64_slip_control_reaches_at_least_the_speed_without(results, case):
+# AWD 2x2: one motor per wheel, so cutting the ice wheel's torque costs the dry wheel nothing
+SPEED_CASES = ("5231_split_mu_awd2x2", "5233_gradient_split_mu_awd2x2")
+
+
+@pytest.mark.parametrize("case", SPEED_CASES)
+def test_fig59_60_68_69_slip_control_reaches_at_least_the_speed_without(results, case):
     runs = runs_of(results, case)
     off, on = runs["without"], runs["with"]
-    if case == "5232_split_mu_awd1x1":
-        pytest.xfail(
-            "open differential: slip control cuts the axle's torque on both wheels, while without it"
-            " the spinning wheel's inertia takes torque the dry wheel also gets; the run with"
-            f" slip control ends {3.6 * (off['vx'][-1] - on['vx'][-1]):.1f} km/h slower"
-        )
     assert on["vx"][-1] >= off["vx"][-1] - 0.1 / KMH
+
+
+def test_fig63_64_one_motor_axles_trade_speed_for_traction_through_the_open_differential(results):
+    """AWD 1x1 (report 3.4.2: a differential splits the axle torque equally): the issue's claim
+    "with slip control at least the speed without" does not hold here, by physics. Without slip
+    control the ice wheel spins up, and the torque that accelerates its inertia (wheel 1.7 kg m^2
+    plus its half of the reflected rotor) also reaches the dry wheel; the stored spin comes back as
+    thrust when the wheel regrips. Slip control holds the ice wheel at the band, so each dry wheel
+    only gets what the ice can take. Asserted: that mechanism, with numbers, and a bounded cost.
+    Measured ([short] run): in the first second on the patch the ice wheels spin up by 166 (FL) and
+    82 (RL) rad/s without slip control, the dry wheels get 349 / 215 N m without and 120 / 114 N m
+    with it; the run with slip control ends 5.2 km/h slower at 8 s (full run: 3.4 km/h at 12 s)."""
+    runs = runs_of(results, "5232_split_mu_awd1x1")
+    off, on = runs["without"], runs["with"]
+    ice = [p for p in low_mu_wheels(off)]
+    assert ice == ["FL", "RL"]
+    for axle, p_ice, p_dry in (("F", "FL", "FR"), ("R", "RL", "RR")):
+        for r in (off, on):
+            # equal torque on both wheels of the axle (open differential), every step
+            np.testing.assert_array_equal(r[f"PT.W{p_ice}.Trq_Drive"], r[f"PT.W{p_dry}.Trq_Drive"])
+        patch = off[f"mu.{p_ice}"] < 0.5
+        k0 = np.argmax(patch)
+        first = patch & (off.t < off.t[k0] + 1.0)
+        # without slip control the ice wheel spins up by more than 50 rad/s in its first second
+        assert off[f"w.{p_ice}"][first].max() - off[f"w.{p_ice}"][k0] > 50.0
+        # ... and the dry wheel gets over 1.5 times the torque it gets with slip control
+        t_off = off[f"PT.W{p_dry}.Trq_Drive"][first].mean()
+        t_on = on[f"PT.W{p_dry}.Trq_Drive"][first].mean()
+        assert t_off > 1.5 * t_on, (axle, t_off, t_on)
+    # the price: a few km/h, not a stall (measured 5.2 km/h at 105 km/h)
+    deficit = KMH * (off["vx"][-1] - on["vx"][-1])
+    assert 0.0 < deficit < 0.08 * KMH * off["vx"][-1], deficit
+    on_patch = on["mu.FL"] < 0.5
+    assert np.all(on["ax"][on_patch] > 0.3)
 
 
 def test_fig66_69_with_slip_control_the_car_keeps_climbing_the_15_percent_gradient(results):

@@ -22,6 +22,18 @@
 //!   during such a transient it lies above the request (and passes through
 //!   zero when the demand changes sign): that is the smoothing the report
 //!   asks for, not a selection error.
+//! * **The slip controller's own lag.** On a wheel whose slip controller is
+//!   active, the filter runs with `Arbitration.TauSlipControl` (0.02 s)
+//!   instead of `Arbitration.Tau`. With the driver's 0.1 s in the
+//!   controller's loop a wheel entering ice at 800 N·m spins up to slip 0.35
+//!   before the cut arrives, and then needs about a second to spin down
+//!   against the reflected rotor inertia (J_EM·i² ≈ 4 kg·m², more than twice
+//!   the wheel's): issue 5 asks for the slip to be in the allowed band 0.5 s
+//!   after entering the patch. The switch is per wheel and continuous (the
+//!   state is kept, only the gain changes), so engagement and release cause no
+//!   torque step; the driver's torque keeps the report's 0.1 s smoothing.
+//!   Setting both constants equal gives the report's single filter exactly
+//!   (then retune `SC_p/i/d`, see `slip_control.rs`).
 //! * The filter starts at 0 N·m (the drive units start without torque);
 //!   [`Arbitration::reset`] sets another start.
 
@@ -30,14 +42,18 @@
 pub struct ArbitrationParams {
     /// `Arbitration.Tau` [s]: smoothing time constant; 0 = no smoothing (report: 0.1 s).
     pub tau_s: f64,
+    /// `Arbitration.TauSlipControl` [s]: time constant on a wheel whose slip
+    /// controller is active; 0 = none. Equal to `tau_s` gives the report's single filter.
+    pub tau_sc_s: f64,
 }
 
 impl ArbitrationParams {
     /// Checks the time constant; the message uses its FMI name.
     pub fn validate(&self) -> Result<(), String> {
-        let t = self.tau_s;
-        if !t.is_finite() || t < 0.0 {
-            return Err(format!("Arbitration.Tau must be ≥ 0 s, got {t}"));
+        for (name, t) in [("Arbitration.Tau", self.tau_s), ("Arbitration.TauSlipControl", self.tau_sc_s)] {
+            if !t.is_finite() || t < 0.0 {
+                return Err(format!("{name} must be ≥ 0 s, got {t}"));
+            }
         }
         Ok(())
     }
@@ -98,8 +114,11 @@ impl Arbitration {
         params: &ArbitrationParams,
     ) -> [f64; 4] {
         let u = arbitrate(distributed_nm, sc_nm);
-        let a = smoothing_gain(dt_s, params.tau_s);
-        for (y, u) in self.y_nm.iter_mut().zip(u) {
+        let a_dist = smoothing_gain(dt_s, params.tau_s);
+        let a_sc = smoothing_gain(dt_s, params.tau_sc_s);
+        for ((y, u), sc) in self.y_nm.iter_mut().zip(u).zip(sc_nm) {
+            // the controller's own lag, not the driver filter's, while it acts on the wheel
+            let a = if *sc >= 0.0 { a_sc } else { a_dist };
             *y = if a >= 1.0 { u } else { *y + a * (u - *y) };
             if !y.is_finite() {
                 // A NaN request must not poison the filter for ever.
@@ -116,7 +135,7 @@ mod tests {
 
     /// Report eq. 3: τ = 0.1 s.
     fn report_params() -> ArbitrationParams {
-        ArbitrationParams { tau_s: 0.1 }
+        ArbitrationParams { tau_s: 0.1, tau_sc_s: 0.1 }
     }
 
     const INACTIVE: [f64; 4] = [-1.0; 4];
@@ -124,7 +143,7 @@ mod tests {
     /// Time [s] at which the step response from 0 to 1 first reaches 1 − e⁻¹,
     /// linearly interpolated between ticks.
     fn time_constant(tau: f64, dt: f64) -> f64 {
-        let p = ArbitrationParams { tau_s: tau };
+        let p = ArbitrationParams { tau_s: tau, tau_sc_s: tau };
         let mut arb = Arbitration::default();
         let target = 1.0 - (-1f64).exp();
         let (mut t, mut prev) = (0.0, 0.0);
@@ -157,8 +176,44 @@ mod tests {
     }
 
     #[test]
+    fn slip_control_cut_uses_its_own_time_constant() {
+        // The shipped values: 0.1 s for the driver's torque, 0.02 s while the
+        // controller acts on the wheel.
+        let p = ArbitrationParams { tau_s: 0.1, tau_sc_s: 0.02 };
+        let mut arb = Arbitration::default();
+        arb.reset([800.0; 4]);
+        // FL: the controller cuts to 0 at t = 0; the other wheels keep 800 N·m.
+        let mut t63 = None;
+        for k in 1..=200 {
+            let y = arb.step(&[800.0; 4], &[0.0, -1.0, -1.0, -1.0], 1e-3, &p);
+            assert_eq!(&y[1..], &[800.0; 3]);
+            if t63.is_none() && y[0] <= 800.0 * (-1f64).exp() {
+                t63 = Some(k);
+            }
+        }
+        assert_eq!(t63, Some(20), "1 − e⁻¹ of the cut after exactly τ_sc = 20 ticks");
+        // Release: back on the driver's 0.1 s filter from where it was, no jump.
+        let y0 = arb.output()[0];
+        let y1 = arb.step(&[800.0; 4], &INACTIVE, 1e-3, &p)[0];
+        assert!((y1 - (y0 + smoothing_gain(1e-3, 0.1) * (800.0 - y0))).abs() < 1e-12, "{y0} {y1}");
+        // Equal constants: the report's single filter on the selection, bit for bit.
+        let one = ArbitrationParams { tau_s: 0.1, tau_sc_s: 0.1 };
+        let g = smoothing_gain(1e-3, 0.1);
+        let mut arb = Arbitration::default();
+        let mut y = [0.0; 4];
+        for k in 0..500 {
+            let sc = [if k % 7 < 3 { 120.0 } else { -1.0 }, 50.0, -1.0, 0.0];
+            let u = arbitrate(&[700.0; 4], &sc);
+            for i in 0..4 {
+                y[i] += g * (u[i] - y[i]);
+            }
+            assert_eq!(arb.step(&[700.0; 4], &sc, 1e-3, &one), y, "tick {k}");
+        }
+    }
+
+    #[test]
     fn zero_tau_passes_through() {
-        let p = ArbitrationParams { tau_s: 0.0 };
+        let p = ArbitrationParams { tau_s: 0.0, tau_sc_s: 0.0 };
         let mut arb = Arbitration::default();
         assert_eq!(arb.step(&[100.0, -50.0, 3.0, 0.0], &INACTIVE, 1e-3, &p), [100.0, -50.0, 3.0, 0.0]);
         assert_eq!(arb.step(&[100.0, 50.0, 300.0, 10.0], &[20.0, -1.0, 0.0, 400.0], 1e-3, &p), [20.0, 50.0, 0.0, 10.0]);
@@ -242,14 +297,18 @@ mod tests {
     #[test]
     fn validate_names_the_parameter() {
         assert!(report_params().validate().is_ok());
-        assert!(ArbitrationParams { tau_s: 0.0 }.validate().is_ok());
+        assert!(ArbitrationParams { tau_s: 0.0, tau_sc_s: 0.0 }.validate().is_ok());
         assert_eq!(
-            ArbitrationParams { tau_s: -0.1 }.validate().unwrap_err(),
+            ArbitrationParams { tau_s: -0.1, tau_sc_s: 0.0 }.validate().unwrap_err(),
             "Arbitration.Tau must be ≥ 0 s, got -0.1"
         );
         assert_eq!(
-            ArbitrationParams { tau_s: f64::INFINITY }.validate().unwrap_err(),
+            ArbitrationParams { tau_s: f64::INFINITY, tau_sc_s: 0.0 }.validate().unwrap_err(),
             "Arbitration.Tau must be ≥ 0 s, got inf"
+        );
+        assert_eq!(
+            ArbitrationParams { tau_s: 0.1, tau_sc_s: f64::NAN }.validate().unwrap_err(),
+            "Arbitration.TauSlipControl must be ≥ 0 s, got NaN"
         );
     }
 }

@@ -51,11 +51,19 @@
 //!   the two wheels with the mean of their requests, and both wheels get its
 //!   torque. Slip is output for every wheel regardless.
 //! * **Gains.** Units: `SC_p` N·m per unit slip, `SC_i` N·m/s, `SC_d`
-//!   N·m·s (output N·m at the wheel, input slip [-]). The defaults (8000,
-//!   40000, 200) were tuned at a 1 ms tick on a quarter car (see the tests)
-//!   with the arbitration smoothing (0.1 s) and the motor delay (10 ms) in
-//!   the loop, where the derivative's lead is what keeps the loop damped;
-//!   the derivative is unfiltered, so with noisy wheel speeds lower `SC_d`.
+//!   N·m·s (output N·m at the wheel, input slip [-]). The defaults (5000,
+//!   50000, 80) were tuned at a 1 ms tick on the report's three split-μ
+//!   maneuvers (5.2.3, CommonRoad chassis, AWD 2×2 and 1×1) with the motor
+//!   delay (10 ms) and `Arbitration.TauSlipControl` (0.02 s) in the loop.
+//!   Measured 0.5 s after each low-μ wheel enters the patch, the worst slip
+//!   above the band is 0.002 at this point, ≤ 0.006 at all eight corners of
+//!   ±20 % in `SC_p` and `SC_i` and 50–100 in `SC_d`, and < 0.01 (the
+//!   maneuver test's tolerance) in 56 of 81 points of τ_sc 0.01–0.03 s ×
+//!   `SC_p` 3000–6000 × `SC_i` 40000–80000 × `SC_d` 0–100: not a knife's
+//!   edge. The quarter car of the tests settles to 1e-14. With the report's
+//!   single 0.1 s filter also in the loop these gains leave a limit cycle of
+//!   ±0.01 (test below); the
+//!   derivative is unfiltered, so with noisy wheel speeds lower `SC_d`.
 //! * `SC_active = false` outputs −1 everywhere and resets every controller.
 //!   NaN slips and requests count as 0 (no engagement).
 
@@ -315,6 +323,12 @@ mod tests {
         SlipControlParams { sc_active: true, ..p }
     }
 
+    /// Fixed gains (8000 N·m, 40000 N·m/s, 200 N·m·s) for the tests that pin the
+    /// PID's algebra, so that retuning the defaults does not rewrite them.
+    fn pinned_params() -> SlipControlParams {
+        SlipControlParams { sc_p: 8000.0, sc_i: 40000.0, sc_d: 200.0, ..report_params() }
+    }
+
     const DT: f64 = 1e-3;
     const R: f64 = 0.344;
     const J_WHEEL: f64 = 1.7 + 0.05 * 81.0; // kg·m², wheel + rotor J_EM·i² (i = 9)
@@ -365,17 +379,21 @@ mod tests {
         request_nm: f64,
         pedal: f64,
         mu: f64,
+        /// `Arbitration.Tau` [s]
         tau_s: f64,
+        /// `Arbitration.TauSlipControl` [s]
+        tau_sc_s: f64,
         t_end: f64,
     }
 
     /// The ice patch of the issue: μ 0.1, 800 N·m at the wheel, half pedal,
-    /// 18 km/h, the report's arbitration smoothing in the loop.
-    const ICE: Case = Case { vx0: 5.0, request_nm: 800.0, pedal: 0.5, mu: 0.1, tau_s: 0.1, t_end: 4.0 };
+    /// 18 km/h, the shipped arbitration smoothing (0.1 s, 0.02 s while the
+    /// controller acts) in the loop.
+    const ICE: Case = Case { vx0: 5.0, request_nm: 800.0, pedal: 0.5, mu: 0.1, tau_s: 0.1, tau_sc_s: 0.02, t_end: 4.0 };
 
     /// Slip trace (one sample per tick) and the largest torque command.
     fn closed_loop(params: &SlipControlParams, c: &Case) -> (Vec<f64>, f64) {
-        let arb_params = ArbitrationParams { tau_s: c.tau_s };
+        let arb_params = ArbitrationParams { tau_s: c.tau_s, tau_sc_s: c.tau_sc_s };
         let mut car = QuarterCar { omega: c.vx0 / R, vx: c.vx0, motor_nm: c.request_nm, mu: c.mu };
         let mut sc = SlipControl::default();
         let mut arb = Arbitration::default();
@@ -417,7 +435,9 @@ mod tests {
         assert!(dev < 0.002, "mean {mean}, deviation {dev}");
         assert!(peak < 0.5, "{peak}");
         assert!(max_cmd <= ICE.request_nm + 1e-9, "{max_cmd}");
-        // Settled within 2 s of entering the patch.
+        // Issue 5: at most 0.01 above the allowed slip from 0.5 s after entering the
+        // patch, and settled within 0.01 after 2 s.
+        assert!(trace[500..].iter().all(|s| s - allowed < 0.01));
         assert!(trace[2000..].iter().all(|s| (s - allowed).abs() < 0.01));
 
         let off = SlipControlParams { sc_active: false, ..p };
@@ -433,23 +453,35 @@ mod tests {
         // dry road with a large request, faster smoothing: all settle.
         let p = report_params();
         for c in [
-            Case { vx0: 1.0, tau_s: 0.0, ..ICE },
+            Case { vx0: 1.0, tau_s: 0.0, tau_sc_s: 0.0, ..ICE },
             Case { vx0: 20.0, pedal: 1.0, mu: 0.3, ..ICE },
             Case { pedal: 0.0, mu: 0.3, tau_s: 0.02, ..ICE },
             Case { request_nm: 2500.0, mu: 1.0, ..ICE },
-            Case { vx0: 0.5, request_nm: 2500.0, mu: 1.0, tau_s: 0.0, ..ICE },
+            Case { vx0: 0.5, request_nm: 2500.0, mu: 1.0, tau_s: 0.0, tau_sc_s: 0.0, ..ICE },
         ] {
             let allowed = allowed_slip(c.pedal, &p);
             let (trace, max_cmd) = closed_loop(&p, &c);
             let (mean, dev) = settled(&trace, allowed);
-            assert!(dev < 0.005, "vx0 {} μ {} τ {}: mean {mean}, deviation {dev}", c.vx0, c.mu, c.tau_s);
+            assert!(dev < 0.005, "vx0 {} μ {} τ {}/{}: mean {mean}, deviation {dev}", c.vx0, c.mu, c.tau_s, c.tau_sc_s);
             assert!(max_cmd <= c.request_nm + 1e-9);
         }
     }
 
     #[test]
-    fn figures_41_42_slip_step_gives_torque_step() {
+    fn closed_loop_with_the_reports_single_filter_stays_bounded() {
+        // Arbitration.TauSlipControl = Arbitration.Tau = 0.1 s (the report's one
+        // filter in the controller's loop too): the gains tuned for 0.02 s leave a
+        // small limit cycle, still within ±0.01 of the allowed slip.
         let p = report_params();
+        let c = Case { tau_sc_s: 0.1, ..ICE };
+        let (trace, _) = closed_loop(&p, &c);
+        let (mean, dev) = settled(&trace, allowed_slip(c.pedal, &p));
+        assert!(dev < 0.01, "mean {mean}, deviation {dev}");
+    }
+
+    #[test]
+    fn figures_41_42_slip_step_gives_torque_step() {
+        let p = pinned_params();
         let allowed = allowed_slip(0.0, &p); // 0.08
         let mut pid = SlipPid::default();
         let mut out = Vec::new();
@@ -528,7 +560,7 @@ mod tests {
 
     #[test]
     fn no_windup_while_the_torque_is_cut() {
-        let p = report_params();
+        let p = pinned_params();
         let mut pid = SlipPid::default();
         // Huge slip for 2 s: P alone cuts the torque to 0; the integral must not grow.
         for _ in 0..2000 {
@@ -551,7 +583,7 @@ mod tests {
     fn engagement_and_release_rules() {
         // Without D, so that the slip steps of this test do not hand the torque
         // back through the derivative at once.
-        let p = SlipControlParams { sc_d: 0.0, ..report_params() };
+        let p = SlipControlParams { sc_d: 0.0, ..pinned_params() };
         let mut pid = SlipPid::default();
         // At the allowed slip exactly: not engaged.
         assert_eq!(pid.step(0.11, 0.11, 800.0, DT, &p), SC_INACTIVE);
@@ -580,7 +612,7 @@ mod tests {
         assert!(!pid.is_engaged() && pid.integral_nm() == 0.0);
         // Derivative on the measurement: a change of the allowed slip (pedal)
         // moves the output by P and I only.
-        let p = report_params();
+        let p = pinned_params();
         let mut pid = SlipPid::default();
         pid.step(0.2, 0.11, 800.0, DT, &p);
         let a = pid.step(0.2, 0.11, 800.0, DT, &p);
