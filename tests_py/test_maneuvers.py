@@ -334,7 +334,7 @@ def low_mu_wheels(r):
 def test_fig57_61_66_slip_control_halves_the_peak_slip_of_the_low_mu_wheels(results, case):
     runs = runs_of(results, case)
     off, on = runs["without"], runs["with"]
-    assert all(np.all(off[f"TM.SlipControl.{p}"][1:] == -1.0) for p in WHEELS)
+    assert all(np.all(off[f"TM.SlipControl.{p}"] == -1.0) for p in WHEELS)
     for p in low_mu_wheels(off):
         peak_off, peak_on = off[f"TM.Slip.{p}"].max(), on[f"TM.Slip.{p}"].max()
         assert peak_off > 0.3, (p, peak_off)

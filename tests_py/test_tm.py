@@ -114,7 +114,7 @@ def test_fig41_42_slip_step_gives_step_like_torque(slave):
     assert np.all(sc <= np.maximum(y["TM.WheelRequest.RL"][1:], 0) + 1e9)
     # the other wheels roll: inactive, -1 exactly
     for w in ("FL", "FR", "RR"):
-        assert np.all(y[f"TM.SlipControl.{w}"][1:] == -1.0)
+        assert np.all(y[f"TM.SlipControl.{w}"] == -1.0)
         assert np.all(np.abs(y[f"TM.Slip.{w}"][1:]) < 1e-12)
     # the spinning wheel's request is cut below its neighbour's
     assert y["TM.WheelRequest.RL"][-1] < 0.5 * y["TM.WheelRequest.RR"][-1]
@@ -123,7 +123,7 @@ def test_fig41_42_slip_step_gives_step_like_torque(slave):
 def test_no_slip_gives_minus_one(slave):
     y = sc_run(slave, "awd_2x2.toml", 0.8, 0.0)
     for w in WHEELS:
-        assert np.all(y[f"TM.SlipControl.{w}"][1:] == -1.0)
+        assert np.all(y[f"TM.SlipControl.{w}"] == -1.0)
 
 
 @pytest.mark.parametrize("slip,active", [(0.139, False), (0.141, True)])
@@ -136,7 +136,7 @@ def test_allowed_error_at_full_pedal_is_006_above_threshold(slave, slip, active)
 
 def test_slip_control_off_passes_the_distributed_torque(slave):
     y = sc_run(slave, "awd_2x2.toml", 0.5, 0.3, sc=False, n=1000)
-    assert np.all(y["TM.SlipControl.RL"][1:] == -1.0)
+    assert np.all(y["TM.SlipControl.RL"] == -1.0)
     assert y["TM.WheelRequest.RL"][-1] == pytest.approx(y["TM.WheelRequest.RR"][-1], rel=1e-9)
 
 
@@ -144,7 +144,7 @@ def test_one_motor_axle_controls_the_larger_slip(slave):
     y = sc_run(slave, "awd_1x1.toml", 0.5, 0.3)
     assert np.all(y["TM.SlipControl.RL"][1:] == y["TM.SlipControl.RR"][1:])
     assert np.all(y["TM.SlipControl.RL"][1:] >= 0.0)
-    assert np.all(y["TM.SlipControl.FL"][1:] == -1.0)
+    assert np.all(y["TM.SlipControl.FL"] == -1.0)
 
 
 def test_arbitration_smoothing_time_constant(slave):

@@ -91,6 +91,9 @@ pub fn smoothing_gain(dt_s: f64, tau_s: f64) -> f64 {
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Arbitration {
     y_nm: [f64; 4],
+    /// (dt, τ, τ_sc) the cached gains are for, and the gains (driver, slip control): the
+    /// parameters are tunable, the exponentials need not run every tick.
+    gains: Option<([f64; 3], [f64; 2])>,
 }
 
 impl Arbitration {
@@ -114,8 +117,16 @@ impl Arbitration {
         params: &ArbitrationParams,
     ) -> [f64; 4] {
         let u = arbitrate(distributed_nm, sc_nm);
-        let a_dist = smoothing_gain(dt_s, params.tau_s);
-        let a_sc = smoothing_gain(dt_s, params.tau_sc_s);
+        let key = [dt_s, params.tau_s, params.tau_sc_s];
+        let [a_dist, a_sc] = match self.gains {
+            // bitwise, so that a NaN key never matches
+            Some((k, g)) if k.map(f64::to_bits) == key.map(f64::to_bits) => g,
+            _ => {
+                let g = [smoothing_gain(dt_s, params.tau_s), smoothing_gain(dt_s, params.tau_sc_s)];
+                self.gains = Some((key, g));
+                g
+            }
+        };
         for ((y, u), sc) in self.y_nm.iter_mut().zip(u).zip(sc_nm) {
             // the controller's own lag, not the driver filter's, while it acts on the wheel
             let a = if *sc >= 0.0 { a_sc } else { a_dist };
