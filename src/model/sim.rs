@@ -13,7 +13,7 @@ use super::params;
 use super::powertrain::Powertrain;
 use super::torque::arbitration::Arbitration;
 use super::torque::distribution::distribute;
-use super::torque::slip_control::{SlipControl, SlipInputs, SC_INACTIVE};
+use super::torque::slip_control::{SlipControl, SlipInputs};
 use super::torque::split::{degraded_split, torque_split};
 use super::torque::vectoring::{torque_vectoring, VectoringScale};
 use super::vars::Vars;
@@ -94,8 +94,6 @@ impl Model {
             slip_control: SlipControl::default(),
             arbitration: Arbitration::default(),
         };
-        // before the first tick the slip controllers are inactive: the report's −1, not 0
-        m.vars.outputs.slip_control = [SC_INACTIVE; 4];
         m.refresh_outputs();
         Ok(m)
     }

@@ -261,6 +261,8 @@ impl Vars {
     pub fn with_start_values() -> Self {
         let mut v = Vars::default();
         super::generated::set_start_values(&mut v);
+        // before the first tick the slip controllers are inactive: the report's −1, not 0
+        v.outputs.slip_control = [crate::model::torque::slip_control::SC_INACTIVE; 4];
         v
     }
 
