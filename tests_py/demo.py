@@ -24,6 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from vehicle import load_maneuver, maneuver_files, run_cases  # noqa: E402
+from vehicle.metrics import band_excess, low_mu_wheels  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 WHEELS = ("FL", "FR", "RL", "RR")
@@ -40,10 +41,6 @@ REPORT = {
 
 
 # ------------------------------------------------------------------------------------ metrics
-
-
-def low_mu(r):
-    return [p for p in WHEELS if r[f"mu.{p}"].min() < 0.5]
 
 
 def metrics(case, runs):
@@ -94,27 +91,15 @@ def metrics(case, runs):
         both("peak slip [-]", lambda r: max(r[f"TM.Slip.{p}"].max() for p in WHEELS), "{:.3f}")
         both("v(end) [km/h]", lambda r: r["vx"][-1] * KMH)
     elif kind == "slip":
-        both("peak slip, low-mu wheels", lambda r: max(r[f"TM.Slip.{p}"].max() for p in low_mu(r)), "{:.3f}")
+        both("peak slip, low-mu wheels", lambda r: max(r[f"TM.Slip.{p}"].max() for p in low_mu_wheels(r)), "{:.3f}")
         both(
             "peak wheel speed, low-mu wheels [rad/s]",
-            lambda r: max(r[f"w.{p}"][r[f"mu.{p}"] < 0.5].max() for p in low_mu(r)),
+            lambda r: max(r[f"w.{p}"][r[f"mu.{p}"] < 0.5].max() for p in low_mu_wheels(r)),
         )
-        both("slip above the band 0.5 s into the patch [-]", band_excess_after_half_second, "{:.3f}")
+        both("slip above the band 0.5 s into the patch [-]", lambda r: band_excess(r, 0.5), "{:.3f}")
         both("v(12 s) [km/h]", lambda r: r.at("vx", 12.0) * KMH)
         both("v(end) [km/h]", lambda r: r["vx"][-1] * KMH)
     return rows
-
-
-def band_excess_after_half_second(r):
-    """Largest slip of the low-mu wheels above the allowed band (Slip_threshold 0.08 + 0.06 x pedal)
-    from 0.5 s after each enters the patch until it leaves it (issue 5: < 0.01 with slip control)."""
-    allowed = 0.08 + 0.06 * r["pedal"]
-    worst = -np.inf
-    for p in low_mu(r):
-        on = r[f"mu.{p}"] < 0.5
-        late = on & (r.t >= r.t[np.argmax(on)] + 0.5)
-        worst = max(worst, (r[f"TM.Slip.{p}"][late] - allowed[late]).max())
-    return worst
 
 
 # ------------------------------------------------------------------------------------ plots

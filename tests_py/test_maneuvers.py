@@ -19,6 +19,7 @@ import pytest
 from conftest import FMU_PATH, WHEELS
 from vehicle import Chassis, Road, SpinOut, load_maneuver, maneuver_files, run_cases
 from vehicle.chassis import _P, mb_rhs
+from vehicle.metrics import allowed_slip, band_excess, low_mu_wheels, on_patch_after
 
 KMH = 3.6
 
@@ -326,10 +327,6 @@ def test_fig50_54_yaw_rate_differs_with_torque_vectoring(results, case):
 SLIP_CASES = ("5231_split_mu_awd2x2", "5232_split_mu_awd1x1", "5233_gradient_split_mu_awd2x2")
 
 
-def low_mu_wheels(r):
-    return [p for p in WHEELS if r[f"mu.{p}"].min() < 0.5]
-
-
 @pytest.mark.parametrize("case", SLIP_CASES)
 def test_fig57_61_66_slip_control_halves_the_peak_slip_of_the_low_mu_wheels(results, case):
     runs = runs_of(results, case)
@@ -342,31 +339,19 @@ def test_fig57_61_66_slip_control_halves_the_peak_slip_of_the_low_mu_wheels(resu
         assert (on[f"TM.SlipControl.{p}"] >= 0).any()
 
 
-def band_excess(r, settle):
-    """Largest slip above the allowed band (Slip_threshold 0.08 + 0.06 x pedal) of the low-mu
-    wheels, from `settle` s after each enters the patch until it leaves it."""
-    allowed = 0.08 + 0.06 * r["pedal"]
-    worst = -1.0
-    for p in low_mu_wheels(r):
-        on_patch = r[f"mu.{p}"] < 0.5
-        k0 = np.argmax(on_patch)
-        settled = on_patch & (r.t >= r.t[k0] + settle)
-        assert settled.sum() > 200
-        worst = max(worst, (r[f"TM.Slip.{p}"][settled] - allowed[settled]).max())
-    return worst
-
-
 @pytest.mark.parametrize("case", SLIP_CASES)
 def test_fig57_61_66_slip_stays_in_the_allowed_band_after_half_a_second_on_the_patch(results, case):
     """Within the band + 0.01 (the 1 ms exchange and the slip's rounding) from 0.5 s after each
     low-mu wheel enters the patch until it leaves it (measured: at most 0.002 above)."""
     on = runs_of(results, case)["with"]
+    for p in low_mu_wheels(on):
+        assert on_patch_after(on, p, 0.5).sum() > 200
     assert band_excess(on, 0.5) < 0.01
     # and the controller does not overshoot into a limit cycle below the band either
+    allowed = allowed_slip(on)
     for p in low_mu_wheels(on):
-        on_patch = on[f"mu.{p}"] < 0.5
-        late = on_patch & (on.t >= on.t[np.argmax(on_patch)] + 1.0)
-        assert np.mean(np.abs(on[f"TM.Slip.{p}"][late] - (0.08 + 0.06 * on["pedal"][late]))) < 0.01
+        late = on_patch_after(on, p, 1.0)
+        assert np.mean(np.abs(on[f"TM.Slip.{p}"] - allowed)[late]) < 0.01
 
 
 # AWD 2x2: one motor per wheel, so cutting the ice wheel's torque costs the dry wheel nothing
@@ -392,8 +377,7 @@ def test_fig63_64_one_motor_axles_trade_speed_for_traction_through_the_open_diff
     with it; the run with slip control ends 5.2 km/h slower at 8 s (full run: 3.4 km/h at 12 s)."""
     runs = runs_of(results, "5232_split_mu_awd1x1")
     off, on = runs["without"], runs["with"]
-    ice = [p for p in low_mu_wheels(off)]
-    assert ice == ["FL", "RL"]
+    assert low_mu_wheels(off) == ["FL", "RL"]
     for axle, p_ice, p_dry in (("F", "FL", "FR"), ("R", "RL", "RR")):
         for r in (off, on):
             # equal torque on both wheels of the axle (open differential), every step

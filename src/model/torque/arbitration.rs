@@ -33,7 +33,7 @@
 //!   state is kept, only the gain changes), so engagement and release cause no
 //!   torque step; the driver's torque keeps the report's 0.1 s smoothing.
 //!   Setting both constants equal gives the report's single filter exactly
-//!   (then retune `SC_p/i/d`, see `slip_control.rs`).
+//!   (the gains for that case are in `slip_control.rs`).
 //! * The filter starts at 0 N·m (the drive units start without torque);
 //!   [`Arbitration::reset`] sets another start.
 

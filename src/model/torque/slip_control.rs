@@ -62,8 +62,9 @@
 //!   `SC_p` 3000–6000 × `SC_i` 40000–80000 × `SC_d` 0–100: not a knife's
 //!   edge. The quarter car of the tests settles to 1e-14. With the report's
 //!   single 0.1 s filter also in the loop these gains leave a limit cycle of
-//!   ±0.01 (test below); the
-//!   derivative is unfiltered, so with noisy wheel speeds lower `SC_d`.
+//!   ±0.01 (test below), and 8000/40000/200 do better on the maneuvers
+//!   (5.2.3.2: 0.148 above the band at 0.5 s, against 0.165). The derivative
+//!   is unfiltered, so with noisy wheel speeds lower `SC_d`.
 //! * `SC_active = false` outputs −1 everywhere and resets every controller.
 //!   NaN slips and requests count as 0 (no engagement).
 
