@@ -8,13 +8,24 @@ FMU := target/fmu/EvPropulsion.fmu
 
 all: fmu
 
-# System packages: libclang for the fmi/fmi-sys dev-dependencies (bindgen) of the Rust tests.
-sysdeps:
-	@if ! ls /usr/lib/llvm-*/lib/libclang*.so* >/dev/null 2>&1 && ! ls /usr/lib/x86_64-linux-gnu/libclang*.so* >/dev/null 2>&1; then \
-		echo "installing libclang-dev"; \
-		if [ "$$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq libclang-dev; \
-		else sudo apt-get update -qq && sudo apt-get install -y -qq libclang-dev; fi; \
+# System packages, checked by package (dpkg's status), never by a file name that another package
+# can match: the image ships libclang-cpp14, whose libclang-cpp.so.14 is not the libclang.so that
+# bindgen (the fmi/fmi-sys dev-dependencies of the Rust tests) loads; that one comes with
+# libclang-dev. valgrind is for `make memcheck`. `make demo` and `make fmu` need neither.
+# Usage: $(call apt_ensure,pkg ...)
+define apt_ensure
+	@missing=""; for p in $(1); do \
+		dpkg-query -W -f='$${db:Status-Status}' $$p 2>/dev/null | grep -qx installed || missing="$$missing $$p"; \
+	done; \
+	if [ -n "$$missing" ]; then \
+		echo "installing$$missing (apt)"; \
+		if [ "$$(id -u)" = 0 ]; then SUDO=; else SUDO=sudo; fi; \
+		$$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $$missing; \
 	fi
+endef
+
+sysdeps:
+	$(call apt_ensure,libclang-dev)
 
 $(VENV)/.installed: tests_py/requirements.txt
 	python3 -m venv $(VENV)
@@ -52,9 +63,7 @@ test: setup fmu
 # which never matches a frame of the FMU). Fails on any error or definitely lost block.
 VALGRIND := valgrind --error-exitcode=1 --leak-check=full --errors-for-leak-kinds=definite --show-leak-kinds=definite
 memcheck: sysdeps venv fmu
-	@command -v valgrind >/dev/null || { echo "installing valgrind"; \
-		if [ "$$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq valgrind; \
-		else sudo apt-get update -qq && sudo apt-get install -y -qq valgrind; fi; }
+	$(call apt_ensure,valgrind)
 	@set -e; for t in host fuzz_calls; do \
 		bin=$$(cargo test -q --test $$t --no-run --message-format=json | python3 -c \
 			'import json, sys; print([j["executable"] for j in map(json.loads, sys.stdin) if j.get("executable")][0])'); \
