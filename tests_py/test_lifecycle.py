@@ -10,7 +10,10 @@
 - invalid parameter combinations make fmi2ExitInitializationMode fail with a message.
 """
 
+import functools
 import math
+import os
+import tempfile
 
 import numpy as np
 import pytest
@@ -134,6 +137,14 @@ def test_terminate_then_only_reset_or_free(slave):
 BIG_VR = 1_000_000
 
 
+@functools.cache
+def _fifo():
+    """A FIFO with no writer (a ParamsFile that would block a plain open forever)."""
+    path = os.path.join(tempfile.mkdtemp(prefix="evp-fifo-"), "fifo.toml")
+    os.mkfifo(path)
+    return path
+
+
 def _vr(s, name):
     return s.vr[name]
 
@@ -191,6 +202,20 @@ ILLEGAL = [
         "instantiated",
         lambda s: s.setString([_vr(s, "ParamsFile")], ["/nonexistent/dir/x.toml"]),
         ["ParamsFile", "/nonexistent/dir/x.toml"],
+        None,
+    ),
+    (
+        "params_file_is_a_device",
+        "instantiated",
+        lambda s: s.setString([_vr(s, "ParamsFile")], ["/dev/zero"]),
+        ["ParamsFile", "/dev/zero", "is a character device, not a regular file"],
+        None,
+    ),
+    (
+        "params_file_is_a_fifo_without_writer",
+        "instantiated",
+        lambda s: s.setString([_vr(s, "ParamsFile")], [_fifo()]),
+        ["ParamsFile", "fifo.toml", "is a FIFO (named pipe), not a regular file"],
         None,
     ),
     (

@@ -11,6 +11,7 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use super::types::*;
+use crate::fmu::files;
 use crate::model::generated::{self as g, LOG_CATEGORIES, N_VARS, VARIABLES};
 use crate::model::vars::{Causality, VarInfo, VarType, Variability, Vars};
 use crate::model::Model;
@@ -539,13 +540,14 @@ impl Instance {
     }
 
     /// Reads a parameter file: an absolute path as given, otherwise from `resources/params/`; a
-    /// shipped file is also found without a resource location (embedded copy).
+    /// shipped file is also found without a resource location (embedded copy). Only a regular
+    /// file of at most 1 MiB is read, without blocking (`crate::fmu::files`).
     fn load_params_file(&mut self, name: &str) -> Result<(), Failed> {
         let path = PathBuf::from(name);
         let (text, origin) = if path.is_absolute() {
-            match std::fs::read_to_string(&path) {
+            match files::read_text(&path) {
                 Ok(t) => (t, name.to_owned()),
-                Err(e) => return Err(self.error(format_args!("ParamsFile: cannot read {name}: {e}"))),
+                Err(e) => return Err(self.error(format_args!("ParamsFile: {e}"))),
             }
         } else {
             if name.contains("..") || name.contains('/') || name.contains('\\') {
@@ -553,11 +555,14 @@ impl Instance {
                     "ParamsFile: \"{name}\" must be a file name in resources/params/ or an absolute path"
                 )));
             }
-            let on_disk = self.resources.as_ref().map(|r| r.join("params").join(name)).filter(|p| p.is_file());
+            // Anything that exists there is read through the same checks (a FIFO is refused,
+            // not passed over for the built-in copy).
+            let on_disk =
+                self.resources.as_ref().map(|r| r.join("params").join(name)).filter(|p| p.symlink_metadata().is_ok());
             match on_disk {
-                Some(p) => match std::fs::read_to_string(&p) {
+                Some(p) => match files::read_text(&p) {
                     Ok(t) => (t, format!("resources/params/{name}")),
-                    Err(e) => return Err(self.error(format_args!("ParamsFile: cannot read {}: {e}", p.display()))),
+                    Err(e) => return Err(self.error(format_args!("ParamsFile: {e}"))),
                 },
                 None => match params::SHIPPED_FILES.iter().find(|(n, _)| *n == name) {
                     Some((_, t)) => ((*t).to_owned(), format!("{name} (built in)")),

@@ -16,10 +16,38 @@ pub fn find(name: &str) -> Option<usize> {
 /// Applies the TOML text `text` (from `origin`, used in messages) to `vars`.
 /// On error nothing is guaranteed about `vars`: callers apply to a copy.
 pub fn apply_toml(vars: &mut Vars, text: &str, origin: &str) -> Result<Vec<usize>, String> {
-    let table: toml::Table = text.parse().map_err(|e: toml::de::Error| format!("{origin}: not valid TOML: {e}"))?;
+    let table: toml::Table = text.parse().map_err(|e: toml::de::Error| toml_error(text, &e, origin))?;
     let mut set = Vec::new();
     apply_table(vars, "", &table, origin, &mut set)?;
     Ok(set)
+}
+
+/// The longest excerpt of a file quoted in a message, in characters.
+pub const QUOTE_CHARS: usize = 200;
+
+/// `s` cut to at most [`QUOTE_CHARS`] characters ("…" marks a cut).
+pub fn cut(s: &str) -> String {
+    match s.char_indices().nth(QUOTE_CHARS) {
+        Some((i, _)) => format!("{}…", &s[..i]),
+        None => s.to_owned(),
+    }
+}
+
+/// A TOML syntax error as one line: where it is, what is wrong, and the one offending line of
+/// the file, cut (the parser's own message quotes lines whole, however long).
+fn toml_error(text: &str, e: &toml::de::Error, origin: &str) -> String {
+    let what = cut(e.message().trim());
+    let Some(span) = e.span() else { return format!("{origin}: not valid TOML: {what}") };
+    let mut at = span.start.min(text.len());
+    while !text.is_char_boundary(at) {
+        at -= 1;
+    }
+    let begin = text[..at].rfind('\n').map_or(0, |i| i + 1);
+    let end = text[at..].find('\n').map_or(text.len(), |i| at + i);
+    let line = text[..at].matches('\n').count() + 1;
+    let column = text[begin..at].chars().count() + 1;
+    let quote = cut(text[begin..end].trim_end_matches('\r'));
+    format!("{origin}: not valid TOML at line {line}, column {column}: {what}: `{quote}`")
 }
 
 fn apply_table(
@@ -237,5 +265,20 @@ mod tests {
         v.params.front.n_motor = 0;
         v.params.rear.n_motor = 0;
         assert!(validate(&v).unwrap_err().contains("no motor"));
+    }
+
+    #[test]
+    fn a_toml_syntax_error_quotes_one_line_cut_to_200_characters() {
+        let mut v = Vars::with_start_values();
+        let long = format!("Ts_control = 0.001\nSC_p = 5000 {}\nSC_i = 1\n", "x".repeat(100_000));
+        let e = apply_toml(&mut v, &long, "big.toml").unwrap_err();
+        assert!(e.starts_with("big.toml: not valid TOML at line 2, column "), "{e}");
+        assert!(!e.contains('\n') && !e.contains("SC_i"), "one line only: {e}");
+        let quote = e.rsplit_once(": `").unwrap().1;
+        assert!(quote.starts_with("SC_p = 5000 xxx") && quote.ends_with("…`"), "{quote}");
+        assert_eq!(quote.chars().count(), QUOTE_CHARS + 2, "{quote}");
+        // A short line is quoted whole.
+        let e = apply_toml(&mut v, "a = = 1\n", "f").unwrap_err();
+        assert!(e.starts_with("f: not valid TOML at line 1, column ") && e.ends_with(": `a = = 1`"), "{e}");
     }
 }

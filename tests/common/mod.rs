@@ -153,6 +153,15 @@ impl Fmu {
         x
     }
 
+    pub fn get_string(&self, name: &str) -> String {
+        let v = [vr(name)];
+        let mut p: Fmi2String = std::ptr::null();
+        let s = unsafe { fmi2GetString(self.c, v.as_ptr(), 1, &mut p) };
+        assert_eq!(s, FMI2_OK, "fmi2GetString: {:?}", self.messages());
+        assert!(!p.is_null());
+        unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
+    }
+
     /// Variable `i` of the table as f64 (Real, Integer, Boolean).
     pub fn get_index(&self, i: usize) -> f64 {
         let info = &VARIABLES[i];
