@@ -3,7 +3,8 @@
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::ffi::{c_char, c_void, CString};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use ev_propulsion::fmi2::types::*;
 use ev_propulsion::fmi2::*;
@@ -11,25 +12,35 @@ use ev_propulsion::model::generated::{GUID, VARIABLES};
 use ev_propulsion::model::params;
 
 struct Counting;
-static COUNTING: AtomicBool = AtomicBool::new(false);
+// Per thread: only the host loop's own thread is counted. The test harness's main thread does
+// its own bookkeeping (allocating) right after it starts the test thread; on a loaded machine
+// that overlapped the loop and failed the test with a few allocations that were not the FMU's.
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn counting() -> bool {
+    // try_with: false during thread teardown, when the thread-local is gone
+    COUNTING.try_with(Cell::get).unwrap_or(false)
+}
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 static FREES: AtomicUsize = AtomicUsize::new(0);
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
+        if counting() {
             ALLOCS.fetch_add(1, Ordering::Relaxed);
         }
         unsafe { System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        if COUNTING.load(Ordering::Relaxed) {
+        if counting() {
             FREES.fetch_add(1, Ordering::Relaxed);
         }
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
+        if counting() {
             ALLOCS.fetch_add(1, Ordering::Relaxed);
         }
         unsafe { System.realloc(p, l, n) }
@@ -96,7 +107,7 @@ fn stepping_loop_allocates_nothing() {
             let mut vals = [0.0f64; 6];
             let mut out = vec![0.0f64; outputs.len()];
             let mode = vr("Driver.DrivingMode");
-            COUNTING.store(true, Ordering::SeqCst);
+            COUNTING.set(true);
             let mut t = 0.0;
             for n in 0..20_000 {
                 let pedal = 0.5 + 0.5 * (n as f64 * 1e-3).sin();
@@ -116,7 +127,7 @@ fn stepping_loop_allocates_nothing() {
                 // a rejected value logs through the fixed buffer: still no allocation
                 assert_eq!(fmi2SetReal(c, inputs.as_ptr(), 1, [f64::NAN].as_ptr()), FMI2_ERROR);
             }
-            COUNTING.store(false, Ordering::SeqCst);
+            COUNTING.set(false);
             assert!(out.iter().all(|x| x.is_finite()));
             fmi2FreeInstance(c);
         }
