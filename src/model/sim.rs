@@ -7,16 +7,30 @@
 //! contains t_n (a step ending exactly on t_n leaves that tick to the next step, which sees the
 //! new inputs).
 
-use super::mcu::availability::{mean_wheel_speed_radps, torque_availability};
+use super::mcu::availability::{driven_wheel_speed_radps, torque_availability};
 use super::mcu::throttle_map::{DrivingMode, ThrottleMaps};
 use super::params;
 use super::powertrain::Powertrain;
 use super::torque::arbitration::Arbitration;
 use super::torque::distribution::distribute;
+use super::torque::reference_speed::{reference_speeds, BodyMotion, Geometry, RefSpeedMode};
 use super::torque::slip_control::{SlipControl, SlipInputs};
-use super::torque::split::{degraded_split, torque_split};
+use super::torque::split::{degraded_split, regen_split_by_load, torque_split, AxleLoad, ForceRatios};
 use super::torque::vectoring::{torque_vectoring, VectoringScale};
 use super::vars::Vars;
+
+/// The demand that the axles can deliver with the ratios `f2r` (which may sum to less than 1
+/// when an axle saturates): `demand` becomes that total, and the returned ratios are of it, so
+/// they sum to 1 again and `MCU.TorqueDemand` is what the powertrain delivers.
+fn deliverable(demand: &mut f64, f2r: ForceRatios) -> ForceRatios {
+    let (front, rear) = (f2r.front * *demand, f2r.rear * *demand);
+    let total = front + rear;
+    if total == 0.0 || !total.is_finite() {
+        return f2r;
+    }
+    *demand = total;
+    ForceRatios { front: front / total, rear: rear / total }
+}
 
 /// Why a step was refused.
 #[derive(Clone, Debug, PartialEq)]
@@ -122,6 +136,7 @@ impl Model {
         if let Some(m) = DrivingMode::from_i32(inp.driving_mode) {
             self.mode = m;
         }
+        let n_motor = [p.front.n_motor.max(0) as u32, p.rear.n_motor.max(0) as u32];
         // main control unit
         let accel = self.maps.lookup(self.mode, inp.gas_pedal, inp.vx * 3.6);
         let (front_prop, front_regen) = self.powertrain.axle_availability(p, 0, &inp.derate);
@@ -132,15 +147,28 @@ impl Model {
             front_regen + rear_regen,
             inp.p_discharge,
             inp.p_charge,
-            mean_wheel_speed_radps(inp.wheel_speed),
+            driven_wheel_speed_radps(inp.wheel_speed, n_motor),
             &p.availability,
         );
         // torque management
-        let n_motor = [p.front.n_motor.max(0) as u32, p.rear.n_motor.max(0) as u32];
-        let demand = avail.torque_demand_nm;
+        let mut demand = avail.torque_demand_nm;
         let mut f2r = torque_split(demand, rear_prop, rear_regen, n_motor[0], n_motor[1], &p.split);
-        if inp.derate.iter().any(|d| *d < 1.0) && n_motor[0] > 0 && n_motor[1] > 0 {
-            let (af, ar) = if demand >= 0.0 { (front_prop, rear_prop) } else { (front_regen, rear_regen) };
+        let both = n_motor[0] > 0 && n_motor[1] > 0;
+        let (af, ar) = if demand >= 0.0 { (front_prop, rear_prop) } else { (front_regen, rear_regen) };
+        if both && demand < 0.0 && p.split.dynamic_split_active && p.split.regen_by_load {
+            let load = AxleLoad {
+                mass_kg: veh.mass,
+                wheel_radius_m: veh.wheel_radius,
+                mass_f2r: veh.mass_f2r,
+                h_cog_m: veh.h_cog,
+                wheelbase_m: veh.wheelbase,
+            };
+            let by_load = regen_split_by_load(demand, af, ar, &load);
+            f2r = deliverable(&mut demand, by_load);
+        } else if both && p.split.passive_overflow && !p.split.dynamic_split_active {
+            let overflow = degraded_split(demand, f2r, af, ar);
+            f2r = deliverable(&mut demand, overflow);
+        } else if both && inp.derate.iter().any(|d| *d < 1.0) {
             f2r = degraded_split(demand, f2r, af, ar);
         }
         let scale = VectoringScale {
@@ -150,19 +178,35 @@ impl Model {
         };
         let l2r = torque_vectoring(inp.steering_wheel_angle, inp.vx, n_motor[0], n_motor[1], &scale, &p.vectoring);
         let distributed = distribute(demand, f2r, l2r.front, l2r.rear);
+        let geometry = Geometry {
+            wheelbase_m: veh.wheelbase,
+            mass_f2r: veh.mass_f2r,
+            track_m: veh.track_width,
+            steering_ratio: veh.steering_ratio,
+            max_steering_angle_rad: veh.max_steering_angle,
+        };
+        let body = BodyMotion {
+            vx_mps: inp.vx,
+            vy_mps: inp.vy,
+            yaw_rate_radps: inp.yaw_rate,
+            steering_wheel_angle_rad: inp.steering_wheel_angle,
+        };
+        let mode = RefSpeedMode::from_i32(p.ref_speed.mode).unwrap_or(RefSpeedMode::Measured);
+        let ref_speed = reference_speeds(mode, &body, &geometry);
         let sc = self.slip_control.step(
             &SlipInputs {
                 wheel_speed_radps: inp.wheel_speed,
-                vx_mps: inp.vx,
+                ref_speed_mps: ref_speed,
                 wheel_radius_m: veh.wheel_radius,
                 pedal: inp.gas_pedal,
                 request_nm: distributed,
+                applied_nm: self.arbitration.output(),
             },
             n_motor,
             &p.slip,
             ts,
         );
-        let arbitrated = self.arbitration.step(&distributed, &sc.torque_nm, ts, &p.arbitration);
+        let arbitrated = self.arbitration.step_active(&distributed, &sc.torque_nm, &sc.active, ts, &p.arbitration);
 
         out.accel_request = avail.accel_request;
         out.torque_demand = demand;
@@ -174,6 +218,8 @@ impl Model {
         out.l2r_rear = l2r.rear;
         out.slip = sc.slip;
         out.slip_control = sc.torque_nm;
+        out.slip_report = sc.slip_report;
+        out.ref_speed = ref_speed;
         out.wheel_request = if inp.external_request { inp.torque_request } else { arbitrated };
         self.powertrain.control(p, &out.wheel_request, &inp.derate, inp.p_discharge, inp.p_charge);
     }

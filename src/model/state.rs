@@ -158,8 +158,8 @@ fn write_model(w: &mut Writer, m: &Model) {
     }
     w.f64(m.powertrain.energy);
     for pid in m.slip_control.pids() {
-        let (engaged, integral, prev) = pid.state();
-        w.u8(engaged as u8);
+        let (engaged, braking, integral, prev) = pid.state();
+        w.u8(engaged as u8 | (braking as u8) << 1);
         w.f64(integral);
         w.u8(prev.is_some() as u8);
         w.f64(prev.unwrap_or(0.0));
@@ -192,11 +192,14 @@ fn read_model(r: &mut Reader, vars: Vars) -> Result<Model, String> {
     }
     m.powertrain.energy = r.f64()?;
     for pid in m.slip_control.pids_mut() {
-        let engaged = r.bool()?;
+        let flags = r.u8()?;
+        if flags > 3 {
+            return Err(format!("state has an invalid slip-controller flag byte {flags}"));
+        }
         let integral = r.f64()?;
         let has_prev = r.bool()?;
         let prev = r.f64()?;
-        pid.set_state((engaged, integral, has_prev.then_some(prev)));
+        pid.set_state((flags & 1 != 0, flags & 2 != 0, integral, has_prev.then_some(prev)));
     }
     let mut y = [0.0; 4];
     for v in &mut y {

@@ -171,6 +171,7 @@ pub struct Params {
     pub vectoring: crate::model::torque::vectoring::VectoringParams,
     pub slip: crate::model::torque::slip_control::SlipControlParams,
     pub arbitration: crate::model::torque::arbitration::ArbitrationParams,
+    pub ref_speed: crate::model::torque::reference_speed::RefSpeedParams,
 }
 
 /// Inputs from the host.
@@ -195,8 +196,10 @@ pub struct Inputs {
     pub vx: f64,
     /// rad, + left
     pub steering_wheel_angle: f64,
-    /// rad/s, + left (not used by C2.0)
+    /// rad/s, + left
     pub yaw_rate: f64,
+    /// m/s, lateral speed of the centre of gravity, + left
+    pub vy: f64,
     /// fault injection: capability left per motor, positions F R FL FR RL RR, 0..1
     pub derate: [f64; 6],
 }
@@ -234,6 +237,10 @@ pub struct Outputs {
     pub slip: [f64; 4],
     /// N m, -1 when inactive
     pub slip_control: [f64; 4],
+    /// m/s, FL FR RL RR: each wheel's reference ground speed along its heading
+    pub ref_speed: [f64; 4],
+    /// FL FR RL RR: slip in the report's definition (omega R - v) / v
+    pub slip_report: [f64; 4],
 }
 
 /// The vehicle parameters in force: `VehicleParamsIn.*` when EXTERNAL_VEH_PARAMS_FLAG is set,

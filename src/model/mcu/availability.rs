@@ -2,7 +2,7 @@
 //!
 //! The powertrain reports what its motors can deliver at the wheels; the
 //! battery limits are powers and are turned into wheel torques by dividing
-//! by the average wheel speed. The tighter of the two applies, separately
+//! by the average speed of the driven wheels. The tighter of the two applies, separately
 //! for propulsion (positive) and regeneration (negative). The map's request
 //! is then scaled by the availability of its own sign.
 //!
@@ -93,6 +93,17 @@ pub fn mean_wheel_speed_radps(w: [f64; 4]) -> f64 {
     0.25 * (w[0] + w[1] + w[2] + w[3])
 }
 
+/// Mean speed [rad/s] of the driven wheels (those of an axle with a motor; `n_motor` =
+/// [front, rear]), the speed at which the battery's power reaches the road: the undriven wheels
+/// take no power. All four without any motor.
+pub fn driven_wheel_speed_radps(w: [f64; 4], n_motor: [u32; 2]) -> f64 {
+    match (n_motor[0] > 0, n_motor[1] > 0) {
+        (true, false) => 0.5 * (w[0] + w[1]),
+        (false, true) => 0.5 * (w[2] + w[3]),
+        _ => mean_wheel_speed_radps(w),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -179,5 +190,19 @@ mod tests {
         assert_eq!(battery_torque_nm(250e3, 2.0, q.min_wheel_speed_radps), 25e3);
         assert_eq!(battery_torque_nm(-75e3, 20.0, q.min_wheel_speed_radps), -3750.0);
         assert_eq!(mean_wheel_speed_radps([1.0, 2.0, 3.0, 6.0]), 3.0);
+    }
+
+    /// The battery's power reaches the road through the driven wheels only: RWD, 60 kW, rear
+    /// wheels at 80 rad/s, front at 40 → 750 N·m, not 60 kW over the mean of all four (1000).
+    #[test]
+    fn the_battery_limit_uses_the_driven_wheels_speed() {
+        let w = [40.0, 40.0, 80.0, 80.0];
+        assert_eq!(driven_wheel_speed_radps(w, [0, 1]), 80.0);
+        assert_eq!(driven_wheel_speed_radps(w, [2, 0]), 40.0);
+        assert_eq!(driven_wheel_speed_radps(w, [1, 2]), 60.0);
+        let a = torque_availability(1.0, 5000.0, -3000.0, 60e3, -75e3, driven_wheel_speed_radps(w, [0, 1]), &p());
+        assert!((a.torque_demand_nm - 750.0).abs() < 1e-9, "{a:?}");
+        // at that torque the power is exactly the limit
+        assert!((a.torque_demand_nm * 80.0 - 60e3).abs() < 1e-6);
     }
 }

@@ -74,6 +74,23 @@ pub fn arbitrate(distributed_nm: &[f64; 4], sc_nm: &[f64; 4]) -> [f64; 4] {
     std::array::from_fn(|i| select(distributed_nm[i], sc_nm[i]))
 }
 
+/// Selected torque of one wheel [N·m] whose controller says itself whether it is `active`: in
+/// traction and in regeneration the controller's torque, limited to between 0 and the
+/// distributed torque (it may only take torque away, never reverse it). A controller torque of
+/// the other direction than the request counts as none.
+pub fn select_active(distributed_nm: f64, sc_nm: f64, active: bool) -> f64 {
+    let d = distributed_nm;
+    if !active || !sc_nm.is_finite() {
+        d
+    } else if d >= 0.0 && sc_nm >= 0.0 {
+        sc_nm.min(d)
+    } else if d < 0.0 && sc_nm <= 0.0 {
+        sc_nm.max(d)
+    } else {
+        d
+    }
+}
+
 /// Exact discrete gain `1 − e^(−dt/τ)` of the smoothing [-] for a tick
 /// `dt_s` [s] and time constant `tau_s` [s]; 1 for `τ = 0`, 0 for `dt ≤ 0`.
 pub fn smoothing_gain(dt_s: f64, tau_s: f64) -> f64 {
@@ -116,7 +133,19 @@ impl Arbitration {
         dt_s: f64,
         params: &ArbitrationParams,
     ) -> [f64; 4] {
-        let u = arbitrate(distributed_nm, sc_nm);
+        self.step_active(distributed_nm, sc_nm, &sc_nm.map(|t| t >= 0.0), dt_s, params)
+    }
+
+    /// [`Arbitration::step`] with the controllers' own activity flags (`active`), which also
+    /// covers braking-slip control in regeneration, whose torques are negative.
+    pub fn step_active(
+        &mut self,
+        distributed_nm: &[f64; 4],
+        sc_nm: &[f64; 4],
+        active: &[bool; 4],
+        dt_s: f64,
+        params: &ArbitrationParams,
+    ) -> [f64; 4] {
         let key = [dt_s, params.tau_s, params.tau_sc_s];
         let [a_dist, a_sc] = match self.gains {
             // bitwise, so that a NaN key never matches
@@ -127,9 +156,11 @@ impl Arbitration {
                 g
             }
         };
-        for ((y, u), sc) in self.y_nm.iter_mut().zip(u).zip(sc_nm) {
+        for i in 0..4 {
+            let u = select_active(distributed_nm[i], sc_nm[i], active[i]);
             // the controller's own lag, not the driver filter's, while it acts on the wheel
-            let a = if *sc >= 0.0 { a_sc } else { a_dist };
+            let a = if active[i] { a_sc } else { a_dist };
+            let y = &mut self.y_nm[i];
             *y = if a >= 1.0 { u } else { *y + a * (u - *y) };
             if !y.is_finite() {
                 // A NaN request must not poison the filter for ever.

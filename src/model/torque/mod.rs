@@ -3,6 +3,7 @@
 
 pub mod arbitration;
 pub mod distribution;
+pub mod reference_speed;
 pub mod slip_control;
 pub mod split;
 pub mod vectoring;

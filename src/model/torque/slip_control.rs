@@ -39,11 +39,12 @@
 //!   slip is back within the allowed value *and* the reduction `r` has
 //!   fallen to ≤ 0 (`T_sc` would equal the request). Releasing only then
 //!   hands the wheel back without a torque step.
-//! * **Regeneration.** Braking slip control is out of scope (the report's
-//!   controller "provides the propulsion torque"): with a request ≤ 0 the
-//!   controller releases and outputs −1, so arbitration passes the
-//!   regeneration torque through unchanged. When engaged its output is in
-//!   `[0, T_req]` with `T_req > 0`, so no torque of the wrong sign appears.
+//! * **Regeneration.** The report's controller "provides the propulsion
+//!   torque": with `SC_regen_active` off and a request ≤ 0 the controller
+//!   releases and outputs −1, so arbitration passes the regeneration torque
+//!   through unchanged (braking-slip control below). When engaged in
+//!   traction its output is in `[0, T_req]`, so no torque of the wrong sign
+//!   appears.
 //! * **Check (figure 17).** Torques are only produced where a motor exists:
 //!   an axle without motor outputs −1 on both wheels. A two-motor axle has
 //!   one controller per wheel. On a one-motor axle (open differential, both
@@ -51,20 +52,39 @@
 //!   the two wheels with the mean of their requests, and both wheels get its
 //!   torque. Slip is output for every wheel regardless.
 //! * **Gains.** Units: `SC_p` N·m per unit slip, `SC_i` N·m/s, `SC_d`
-//!   N·m·s (output N·m at the wheel, input slip [-]). The defaults (5000,
-//!   50000, 80) were tuned at a 1 ms tick on the report's three split-μ
-//!   maneuvers (5.2.3, CommonRoad chassis, AWD 2×2 and 1×1) with the motor
-//!   delay (10 ms) and `Arbitration.TauSlipControl` (0.02 s) in the loop.
-//!   Measured 0.5 s after each low-μ wheel enters the patch, the worst slip
-//!   above the band is 0.002 at this point, ≤ 0.006 at all eight corners of
-//!   ±20 % in `SC_p` and `SC_i` and 50–100 in `SC_d`, and < 0.01 (the
-//!   maneuver test's tolerance) in 56 of 81 points of τ_sc 0.01–0.03 s ×
-//!   `SC_p` 3000–6000 × `SC_i` 40000–80000 × `SC_d` 0–100: not a knife's
-//!   edge. The quarter car of the tests settles to 1e-14. With the report's
-//!   single 0.1 s filter also in the loop these gains leave a limit cycle of
-//!   ±0.01 (test below), and 8000/40000/200 do better on the maneuvers
-//!   (5.2.3.2: 0.148 above the band at 0.5 s, against 0.165). The derivative
-//!   is unfiltered, so with noisy wheel speeds lower `SC_d`.
+//!   N·m·s (output N·m at the wheel, input slip [-]). The defaults (3000,
+//!   200000, 120, with `Arbitration.TauSlipControl` 0 and `SC.EngageOnRate`)
+//!   were tuned at a 1 ms tick on the report's launch 5.2.1.2 (AWD 2×2 and
+//!   tri-motor, active split), the three split-μ maneuvers 5.2.3 and a
+//!   full-pedal launch in a 5 m turn on μ 0.3, CommonRoad chassis, with the
+//!   motor delay (10 ms) and the driveshaft in the loop: on the report's cases
+//!   the slip settles within ±0.03 of the band ≤ 0.12 s after engagement and
+//!   overshoots it by ≤ 0.078; 0.5 s into the 5.2.3 patches it is ≤ 0.0045
+//!   above the band. The neighbourhood (`SC_p` 2000–3000, `SC_i`
+//!   120000–250000, `SC_d` 120–150) stays within 0.095 and 0.21 s
+//!   (docs/TUNING.md). The derivative is unfiltered, so with noisy wheel
+//!   speeds lower `SC_d`.
+//! * **Engagement on the rate (`SC.EngageOnRate`).** The controller also
+//!   engages before the slip reaches the band when the P and D parts together
+//!   ask for a cut (`SC_p·e + SC_d·ds/dt > 0`, i.e. the slip predicted
+//!   `SC_d/SC_p` ≈ 50 ms ahead is above the band): the motor's 10 ms and the
+//!   driveshaft's quarter period (about 20 ms) pass before a cut reaches the
+//!   tyre, and a wheel spinning up fast overshoots by that much. Off = the
+//!   report's engagement on the slip alone.
+//! * **Bumpless engagement.** At engagement the integral starts at
+//!   `T_req − T_applied` (the arbitration's output of the last tick), so
+//!   the controller takes over from the torque the wheel has. Starting from
+//!   the request instead (what the driver filter was still moving towards)
+//!   made the torque jump *up* at engagement, the first half-period of the
+//!   8 Hz limit cycle seen on 5.2.1.2.
+//! * **Braking slip (`SC_regen_active`).** In regeneration the same PID acts
+//!   on the braking slip's magnitude against `SC.RegenSlipThreshold` and
+//!   takes regenerative torque away (output in `[T_req, 0]`); a change of
+//!   the request's sign starts a fresh controller. Off, regeneration passes
+//!   unchanged, as in the report.
+//! * **Reference speed.** The slip of each wheel is against its own ground
+//!   speed (`reference_speed.rs`, `TM.RefSpeedMode`): in a turn the outer
+//!   and front wheels run faster than the centre of gravity.
 //! * `SC_active = false` outputs −1 everywhere and resets every controller.
 //!   NaN slips and requests count as 0 (no engagement).
 
@@ -88,6 +108,16 @@ pub struct SlipControlParams {
     pub max_slip_error: f64,
     /// `SC.MinSpeed` [m/s]: lower bound of the slip denominator near standstill.
     pub min_speed_mps: f64,
+    /// `SC_regen_active` [bool]: braking-slip control of regeneration.
+    pub sc_regen_active: bool,
+    /// `SC.RegenSlipThreshold` [-]: allowed braking slip (magnitude) in regeneration.
+    pub regen_slip_threshold: f64,
+    /// `SC.GainScheduleSpeed` [m/s]: below it the P and D gains scale with the wheel's speed;
+    /// 0 = fixed gains (the report).
+    pub gain_schedule_speed_mps: f64,
+    /// `SC.EngageOnRate` [bool]: engage when P + D ask for a cut, not only when the slip is
+    /// above the band (false = the report).
+    pub engage_on_rate: bool,
 }
 
 impl SlipControlParams {
@@ -115,6 +145,10 @@ impl SlipControlParams {
         if !v.is_finite() || v <= 0.0 {
             return Err(format!("SC.MinSpeed must be > 0 m/s, got {v}"));
         }
+        let b = self.regen_slip_threshold;
+        if !b.is_finite() || b <= 0.0 || b >= 1.0 {
+            return Err(format!("SC.RegenSlipThreshold must be in (0,1), got {b}"));
+        }
         Ok(())
     }
 }
@@ -134,6 +168,17 @@ pub fn wheel_slip(omega_radps: f64, wheel_radius_m: f64, vx_mps: f64, min_speed_
     }
 }
 
+/// Slip [-] in the report's definition, `(ωR − v) / max(|v|, min_speed_mps)`: unbounded in
+/// traction (2 when ωR = 3v), −1 for a locked wheel. NaN gives 0.
+pub fn report_slip(omega_radps: f64, wheel_radius_m: f64, v_mps: f64, min_speed_mps: f64) -> f64 {
+    let s = (omega_radps * wheel_radius_m - v_mps) / v_mps.abs().max(min_speed_mps);
+    if s.is_finite() {
+        s
+    } else {
+        0.0
+    }
+}
+
 /// Allowed slip [-] at accelerator `pedal` [0..1]:
 /// `Slip_threshold + SC.MaxSlipError · pedal`.
 pub fn allowed_slip(pedal: f64, params: &SlipControlParams) -> f64 {
@@ -141,10 +186,40 @@ pub fn allowed_slip(pedal: f64, params: &SlipControlParams) -> f64 {
     params.slip_threshold + params.max_slip_error * pedal
 }
 
+/// Speed schedule of the P and D gains [-] for a wheel whose slip denominator is `speed_mps`
+/// [m/s] (`max(|ωR|, |v|, SC.MinSpeed)`): `min(1, speed / SC.GainScheduleSpeed)`; 1 when the
+/// schedule speed is 0.
+///
+/// Why: a torque change ΔT moves the slip at the rate `R·ΔT / (J·v)`, so the loop gain of
+/// fixed gains grows as 1/v, and at launch speeds the P and D action excites the driveshaft's
+/// torsional mode (rotor against wheel through the shaft stiffness, about 13 Hz with the default
+/// parameters, 14 % damped). Scaling P and D with the speed below the schedule speed keeps their
+/// loop gain constant there; the integral, which sets the slow torque level, keeps its gain.
+pub fn pd_scale(speed_mps: f64, params: &SlipControlParams) -> f64 {
+    let v0 = params.gain_schedule_speed_mps;
+    if v0 > 0.0 && speed_mps.is_finite() {
+        (speed_mps.abs() / v0).min(1.0)
+    } else {
+        1.0
+    }
+}
+
+/// What one controller sees in a tick: its slip and allowed slip [-], the request and the torque
+/// the wheel was given last tick [N·m] (magnitudes in the controller's direction).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WheelSlip {
+    pub slip: f64,
+    pub allowed: f64,
+    pub request_nm: f64,
+    pub applied_nm: f64,
+}
+
 /// State of one slip PID (one wheel, or one one-motor axle).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SlipPid {
     engaged: bool,
+    /// Controlling braking slip in regeneration (the state's slip and torques are magnitudes).
+    braking: bool,
     /// Integral part of the reduction [N·m], in `[0, T_req]`.
     integral_nm: f64,
     /// Slip of the previous engaged tick, for the derivative.
@@ -152,14 +227,20 @@ pub struct SlipPid {
 }
 
 impl SlipPid {
-    /// The whole state, for FMU state save/restore: (engaged, integral N·m, previous slip).
-    pub fn state(&self) -> (bool, f64, Option<f64>) {
-        (self.engaged, self.integral_nm, self.prev_slip)
+    /// The whole state, for FMU state save/restore: (engaged, braking, integral N·m, previous
+    /// slip).
+    pub fn state(&self) -> (bool, bool, f64, Option<f64>) {
+        (self.engaged, self.braking, self.integral_nm, self.prev_slip)
     }
 
     /// Restores a state taken with [`SlipPid::state`].
-    pub fn set_state(&mut self, (engaged, integral_nm, prev_slip): (bool, f64, Option<f64>)) {
-        *self = SlipPid { engaged, integral_nm, prev_slip };
+    pub fn set_state(&mut self, (engaged, braking, integral_nm, prev_slip): (bool, bool, f64, Option<f64>)) {
+        *self = SlipPid { engaged, braking, integral_nm, prev_slip };
+    }
+
+    /// Whether the controller works on braking slip (regeneration).
+    pub fn is_braking(&self) -> bool {
+        self.braking
     }
 
     /// Whether the controller currently limits the torque.
@@ -177,32 +258,59 @@ impl SlipPid {
         *self = Self::default();
     }
 
+    /// Inactive, keeping the direction (traction or braking) it works in.
+    fn clear(&mut self) {
+        *self = Self { braking: self.braking, ..Self::default() };
+    }
+
     /// One control tick of `dt_s` [s]: the torque the wheel may have [N·m],
     /// in `[0, request_nm]`, or [`SC_INACTIVE`].
     ///
     /// `slip` and `allowed` [-] as from [`wheel_slip`] and [`allowed_slip`];
     /// `request_nm` is the wheel's distributed request [N·m].
     pub fn step(&mut self, slip: f64, allowed: f64, request_nm: f64, dt_s: f64, params: &SlipControlParams) -> f64 {
+        let w = WheelSlip { slip, allowed, request_nm, applied_nm: request_nm };
+        self.step_from(&w, dt_s, params, 1.0)
+    }
+
+    /// [`SlipPid::step`] with `applied_nm`, the torque the wheel was given last tick
+    /// (the arbitration's smoothed output): at engagement the integral starts at
+    /// `request − applied`, so the controller takes over from the torque the wheel has, not from
+    /// the request the driver filter was still moving towards (bumpless transfer; without it a
+    /// rising request jumps up at engagement, through the faster arbitration lag).
+    ///
+    /// `pd_scale` (in (0, 1]) multiplies the P and D gains: the speed schedule, [`pd_scale`].
+    pub fn step_from(&mut self, w: &WheelSlip, dt_s: f64, params: &SlipControlParams, pd_scale: f64) -> f64 {
+        let WheelSlip { slip, allowed, request_nm, applied_nm } = *w;
+        let k = if pd_scale.is_finite() && pd_scale > 0.0 { pd_scale.min(1.0) } else { 1.0 };
         let slip = if slip.is_nan() { 0.0 } else { slip };
         if request_nm.is_nan() || request_nm <= 0.0 {
-            self.reset();
+            self.clear();
             return SC_INACTIVE;
         }
         let e = slip - allowed;
-        if !self.engaged {
-            if e.is_nan() || e <= 0.0 {
-                return SC_INACTIVE;
-            }
-            self.reset();
-            self.engaged = true;
-        }
         let dt = if dt_s.is_finite() && dt_s > 0.0 { dt_s } else { 0.0 };
         let d = match self.prev_slip {
-            Some(prev) if dt > 0.0 => params.sc_d * (slip - prev) / dt,
+            Some(prev) if dt > 0.0 => k * params.sc_d * (slip - prev) / dt,
             _ => 0.0,
         };
+        let p = k * params.sc_p * e;
+        if !self.engaged {
+            // Engage on too much slip, or (`SC.EngageOnRate`) as soon as the P and D parts ask
+            // for a cut: a wheel whose slip rises fast is cut before it overshoots the band.
+            let predicted = params.engage_on_rate && p + d > 0.0;
+            if e.is_nan() || !(e > 0.0 || predicted) {
+                if params.engage_on_rate {
+                    self.prev_slip = Some(slip);
+                }
+                return SC_INACTIVE;
+            }
+            self.clear();
+            self.engaged = true;
+            let start = request_nm - applied_nm;
+            self.integral_nm = if start.is_finite() { start.clamp(0.0, request_nm) } else { 0.0 };
+        }
         self.prev_slip = Some(slip);
-        let p = params.sc_p * e;
 
         let mut integral = self.integral_nm + params.sc_i * e * dt;
         if e > 0.0 {
@@ -215,7 +323,7 @@ impl SlipPid {
 
         let reduction = p + self.integral_nm + d;
         if e <= 0.0 && reduction <= 0.0 {
-            self.reset();
+            self.clear();
             return SC_INACTIVE;
         }
         (request_nm - reduction).max(0.0).min(request_nm)
@@ -227,14 +335,16 @@ impl SlipPid {
 pub struct SlipInputs {
     /// `PT.W<pos>.rotv` [rad/s].
     pub wheel_speed_radps: [f64; 4],
-    /// `Vehicle.vx` [m/s].
-    pub vx_mps: f64,
+    /// Each wheel's reference ground speed [m/s] (`reference_speed::reference_speeds`).
+    pub ref_speed_mps: [f64; 4],
     /// `VehicleParams.WheelRadius` [m].
     pub wheel_radius_m: f64,
     /// `Driver.GasPedal` [-].
     pub pedal: f64,
     /// Distributed per-wheel requests [N·m] (`distribution::distribute`).
     pub request_nm: [f64; 4],
+    /// Torques the wheels were given in the last tick [N·m] (the arbitration's output).
+    pub applied_nm: [f64; 4],
 }
 
 /// Outputs of [`SlipControl::step`]; arrays in FL, FR, RL, RR order.
@@ -244,6 +354,11 @@ pub struct SlipOutputs {
     pub slip: [f64; 4],
     /// `TM.SlipControl.<pos>` [N·m], [`SC_INACTIVE`] where inactive.
     pub torque_nm: [f64; 4],
+    /// Whether the wheel's controller is active (a braking controller's torque is negative and
+    /// can equal −1, so the value alone does not tell).
+    pub active: [bool; 4],
+    /// `TM.SlipReport.<pos>` [-]: the report's slip definition.
+    pub slip_report: [f64; 4],
 }
 
 /// The slip controllers of the car: one state per wheel; on a one-motor
@@ -278,12 +393,15 @@ impl SlipControl {
         params: &SlipControlParams,
         dt_s: f64,
     ) -> SlipOutputs {
-        let slip =
-            inputs.wheel_speed_radps.map(|w| wheel_slip(w, inputs.wheel_radius_m, inputs.vx_mps, params.min_speed_mps));
-        let mut torque_nm = [SC_INACTIVE; 4];
+        let (w, v, rad, vmin) =
+            (&inputs.wheel_speed_radps, &inputs.ref_speed_mps, inputs.wheel_radius_m, params.min_speed_mps);
+        let slip: [f64; 4] = std::array::from_fn(|i| wheel_slip(w[i], rad, v[i], vmin));
+        let scale: [f64; 4] = std::array::from_fn(|i| pd_scale((w[i] * rad).abs().max(v[i].abs()).max(vmin), params));
+        let slip_report: [f64; 4] = std::array::from_fn(|i| report_slip(w[i], rad, v[i], vmin));
+        let mut out = SlipOutputs { slip, torque_nm: [SC_INACTIVE; 4], active: [false; 4], slip_report };
         if !params.sc_active {
             self.reset();
-            return SlipOutputs { slip, torque_nm };
+            return out;
         }
         let allowed = allowed_slip(inputs.pedal, params);
         let req = &inputs.request_nm;
@@ -295,20 +413,63 @@ impl SlipControl {
                     self.pid[r].reset();
                 }
                 1 => {
-                    let s = slip[l].max(slip[r]); // max ignores a NaN
-                    let t = self.pid[l].step(s, allowed, 0.5 * (req[l] + req[r]), dt_s, params);
+                    // one controller for the axle: the wheel with the larger slip of the
+                    // request's direction (max/min ignore a NaN), the mean request
+                    let request = 0.5 * (req[l] + req[r]);
+                    let applied = 0.5 * (inputs.applied_nm[l] + inputs.applied_nm[r]);
+                    let s = if request < 0.0 { slip[l].min(slip[r]) } else { slip[l].max(slip[r]) };
+                    let w = WheelSlip { slip: s, allowed, request_nm: request, applied_nm: applied };
+                    let (t, a) = wheel(&mut self.pid[l], &w, dt_s, params, scale[l].min(scale[r]));
                     self.pid[r].reset();
-                    torque_nm[l] = t;
-                    torque_nm[r] = t;
+                    out.torque_nm[l] = t;
+                    out.torque_nm[r] = t;
+                    out.active[l] = a;
+                    out.active[r] = a;
                 }
                 _ => {
-                    for w in [l, r] {
-                        torque_nm[w] = self.pid[w].step(slip[w], allowed, req[w], dt_s, params);
+                    for i in [l, r] {
+                        let w =
+                            WheelSlip { slip: slip[i], allowed, request_nm: req[i], applied_nm: inputs.applied_nm[i] };
+                        (out.torque_nm[i], out.active[i]) = wheel(&mut self.pid[i], &w, dt_s, params, scale[i]);
                     }
                 }
             }
         }
-        SlipOutputs { slip, torque_nm }
+        out
+    }
+}
+
+/// One controller on one wheel (or one-motor axle): traction slip control for a propulsion
+/// request, braking-slip control for a regeneration request (with `SC_regen_active`), the
+/// mirror image on magnitudes. A change of direction starts a fresh controller. Returns the
+/// torque and whether the controller is active.
+fn wheel(pid: &mut SlipPid, w: &WheelSlip, dt_s: f64, params: &SlipControlParams, pd_scale: f64) -> (f64, bool) {
+    let braking = w.request_nm < 0.0;
+    if braking && !params.sc_regen_active {
+        pid.reset();
+        return (SC_INACTIVE, false);
+    }
+    if pid.braking != braking {
+        pid.reset();
+        pid.braking = braking;
+    }
+    if braking {
+        // the mirror image: braking slip and regenerative torque as magnitudes
+        let m = WheelSlip {
+            slip: -w.slip,
+            allowed: params.regen_slip_threshold,
+            request_nm: -w.request_nm,
+            applied_nm: -w.applied_nm,
+        };
+        let t = pid.step_from(&m, dt_s, params, pd_scale);
+        if t == SC_INACTIVE {
+            (SC_INACTIVE, false)
+        } else {
+            (-t, true)
+        }
+    } else {
+        let t = pid.step_from(w, dt_s, params, pd_scale);
+        (t, t != SC_INACTIVE)
     }
 }
 
@@ -326,8 +487,9 @@ mod tests {
 
     /// Fixed gains (8000 N·m, 40000 N·m/s, 200 N·m·s) for the tests that pin the
     /// PID's algebra, so that retuning the defaults does not rewrite them.
+    /// Engagement on the slip alone (the report), so the derivative starts at engagement.
     fn pinned_params() -> SlipControlParams {
-        SlipControlParams { sc_p: 8000.0, sc_i: 40000.0, sc_d: 200.0, ..report_params() }
+        SlipControlParams { sc_p: 8000.0, sc_i: 40000.0, sc_d: 200.0, engage_on_rate: false, ..report_params() }
     }
 
     const DT: f64 = 1e-3;
@@ -387,10 +549,10 @@ mod tests {
         t_end: f64,
     }
 
-    /// The ice patch of the issue: μ 0.1, 800 N·m at the wheel, half pedal,
-    /// 18 km/h, the shipped arbitration smoothing (0.1 s, 0.02 s while the
-    /// controller acts) in the loop.
-    const ICE: Case = Case { vx0: 5.0, request_nm: 800.0, pedal: 0.5, mu: 0.1, tau_s: 0.1, tau_sc_s: 0.02, t_end: 4.0 };
+    /// An ice patch: μ 0.1, 800 N·m at the wheel, half pedal, 18 km/h, the
+    /// shipped arbitration smoothing (0.1 s, none while the controller acts)
+    /// in the loop.
+    const ICE: Case = Case { vx0: 5.0, request_nm: 800.0, pedal: 0.5, mu: 0.1, tau_s: 0.1, tau_sc_s: 0.0, t_end: 4.0 };
 
     /// Slip trace (one sample per tick) and the largest torque command.
     fn closed_loop(params: &SlipControlParams, c: &Case) -> (Vec<f64>, f64) {
@@ -403,13 +565,14 @@ mod tests {
         for _ in 0..(c.t_end / DT).round() as usize {
             let inputs = SlipInputs {
                 wheel_speed_radps: [car.omega; 4],
-                vx_mps: car.vx,
+                ref_speed_mps: [car.vx; 4],
                 wheel_radius_m: R,
                 pedal: c.pedal,
                 request_nm: [c.request_nm; 4],
+                applied_nm: arb.output(),
             };
             let out = sc.step(&inputs, [2, 2], params, DT);
-            let cmd = arb.step(&inputs.request_nm, &out.torque_nm, DT, &arb_params)[0];
+            let cmd = arb.step_active(&inputs.request_nm, &out.torque_nm, &out.active, DT, &arb_params)[0];
             max_cmd = max_cmd.max(cmd);
             car.advance(cmd);
             trace.push(out.slip[0]);
@@ -471,9 +634,10 @@ mod tests {
     #[test]
     fn closed_loop_with_the_reports_single_filter_stays_bounded() {
         // Arbitration.TauSlipControl = Arbitration.Tau = 0.1 s (the report's one
-        // filter in the controller's loop too): the gains tuned for 0.02 s leave a
-        // small limit cycle, still within ±0.01 of the allowed slip.
-        let p = report_params();
+        // filter in the controller's loop too) needs gains of its own: the
+        // shipped ones are tuned for no extra lag. With 8000/40000/200 the slip
+        // stays within ±0.01 of the allowed slip.
+        let p = SlipControlParams { sc_p: 8000.0, sc_i: 40000.0, sc_d: 200.0, ..report_params() };
         let c = Case { tau_sc_s: 0.1, ..ICE };
         let (trace, _) = closed_loop(&p, &c);
         let (mean, dev) = settled(&trace, allowed_slip(c.pedal, &p));
@@ -544,7 +708,8 @@ mod tests {
 
     #[test]
     fn integral_does_not_wind_up_while_inactive() {
-        let p = report_params();
+        // on the slip alone: with SC.EngageOnRate the inactive controller tracks the slip rate
+        let p = SlipControlParams { engage_on_rate: false, ..report_params() };
         let allowed = allowed_slip(0.3, &p);
         let mut used = SlipPid::default();
         // 2 s of traction with slip just below the allowed value.
@@ -646,7 +811,14 @@ mod tests {
     }
 
     fn inputs(omega: [f64; 4], request_nm: [f64; 4]) -> SlipInputs {
-        SlipInputs { wheel_speed_radps: omega, vx_mps: 10.0, wheel_radius_m: R, pedal: 0.5, request_nm }
+        SlipInputs {
+            wheel_speed_radps: omega,
+            ref_speed_mps: [10.0; 4],
+            wheel_radius_m: R,
+            pedal: 0.5,
+            request_nm,
+            applied_nm: request_nm,
+        }
     }
 
     #[test]
@@ -713,5 +885,130 @@ mod tests {
             "SC.MaxSlipError must be in [0, 1 − Slip_threshold (0.08)), got 0.95"
         );
         assert_eq!(e(|p| p.min_speed_mps = 0.0), "SC.MinSpeed must be > 0 m/s, got 0");
+    }
+
+    /// Regeneration at 60 km/h on ice (μ 0.1) with 300 N·m of regenerative torque on the wheel,
+    /// three times what the tyre can carry: without braking-slip control the wheel locks, with it
+    /// the braking slip stays near `SC.RegenSlipThreshold`.
+    #[test]
+    fn braking_slip_control_keeps_a_regenerating_wheel_on_ice_from_locking() {
+        let arb = crate::model::vars::Vars::with_start_values().params.arbitration;
+        let on = SlipControlParams { sc_regen_active: true, ..report_params() };
+        let off = SlipControlParams { sc_regen_active: false, ..on.clone() };
+        let c = Case {
+            vx0: 16.7,
+            request_nm: -300.0,
+            pedal: 0.0,
+            mu: 0.1,
+            tau_s: arb.tau_s,
+            tau_sc_s: arb.tau_sc_s,
+            t_end: 2.0,
+        };
+        let (with, _) = closed_loop(&on, &c);
+        let (without, _) = closed_loop(&off, &c);
+        let min = |t: &[f64]| t.iter().fold(f64::INFINITY, |m, &s| m.min(s));
+        assert!(min(&without) < -0.9, "locks without: {}", min(&without));
+        assert!(min(&with) > -0.15, "peak braking slip with: {}", min(&with));
+        let (mean, dev) = settled(&with, -on.regen_slip_threshold);
+        assert!((mean + on.regen_slip_threshold).abs() < 0.01 && dev < 0.02, "settles at {mean} ± {dev}");
+    }
+
+    /// With `SC_regen_active` off a regeneration request passes unchanged, as in the report.
+    #[test]
+    fn without_braking_slip_control_regeneration_is_not_touched() {
+        let p = SlipControlParams { sc_regen_active: false, ..report_params() };
+        let mut sc = SlipControl::default();
+        let mut inp = inputs([20.0; 4], [-200.0; 4]);
+        inp.ref_speed_mps = [10.0; 4]; // wheels at 0.69 of the ground speed: deep braking slip
+        for _ in 0..10 {
+            let out = sc.step(&inp, [2, 2], &p, DT);
+            assert_eq!(out.torque_nm, [SC_INACTIVE; 4]);
+            assert_eq!(out.active, [false; 4]);
+        }
+    }
+
+    /// The braking controller only takes regenerative torque away: its output lies in
+    /// [request, 0], and it hands over to a fresh traction controller when the request turns.
+    #[test]
+    fn braking_control_stays_between_the_request_and_zero_and_resets_on_a_sign_change() {
+        let p = report_params();
+        let mut sc = SlipControl::default();
+        let mut inp = inputs([20.0; 4], [-200.0; 4]);
+        inp.ref_speed_mps = [10.0; 4];
+        for _ in 0..50 {
+            let out = sc.step(&inp, [2, 1], &p, DT);
+            for i in 0..4 {
+                assert!(out.active[i], "{out:?}");
+                assert!((-200.0..=0.0).contains(&out.torque_nm[i]), "{out:?}");
+            }
+            assert_eq!(out.torque_nm[2], out.torque_nm[3], "one controller on a one-motor axle");
+        }
+        assert!(sc.pids()[0].is_braking() && sc.pids()[0].is_engaged());
+        inp.request_nm = [200.0; 4];
+        inp.wheel_speed_radps = [10.0 / R; 4];
+        let out = sc.step(&inp, [2, 1], &p, DT);
+        assert_eq!(out.torque_nm, [SC_INACTIVE; 4], "no traction slip: inactive");
+        assert!(!sc.pids()[0].is_braking() && !sc.pids()[0].is_engaged());
+    }
+
+    /// The report's slip and the bounded one describe the same wheel: (ωR − v)/v against
+    /// (ωR − v)/max(ωR, v).
+    #[test]
+    fn report_slip_is_unbounded_and_agrees_with_the_bounded_slip() {
+        let v = 10.0;
+        assert!((report_slip(3.0 * v / R, R, v, 1.0) - 2.0).abs() < 1e-12);
+        assert!((wheel_slip(3.0 * v / R, R, v, 1.0) - 2.0 / 3.0).abs() < 1e-12);
+        assert!((report_slip(0.0, R, v, 1.0) + 1.0).abs() < 1e-12, "locked wheel");
+        for w in [0.5, 0.9, 1.0, 1.1, 2.0, 5.0] {
+            let (b, r) = (wheel_slip(w * v / R, R, v, 1.0), report_slip(w * v / R, R, v, 1.0));
+            // b = r / (1 + r) in traction, b = r in braking
+            let expect = if r > 0.0 { r / (1.0 + r) } else { r };
+            assert!((b - expect).abs() < 1e-12, "{w}: {b} {r}");
+        }
+        assert_eq!(report_slip(f64::NAN, R, v, 1.0), 0.0);
+    }
+
+    /// Bumpless transfer: at engagement the controller starts from the torque the wheel has
+    /// (`applied_nm`), not from a request the driver filter has not reached yet.
+    #[test]
+    fn engagement_starts_from_the_applied_torque() {
+        let p = SlipControlParams { sc_d: 0.0, ..pinned_params() };
+        let mut pid = SlipPid::default();
+        let allowed = 0.1;
+        let t =
+            pid.step_from(&WheelSlip { slip: 0.1 + 1e-9, allowed, request_nm: 1500.0, applied_nm: 900.0 }, DT, &p, 1.0);
+        assert!((t - 900.0).abs() < 1e-3, "{t}");
+        let mut fresh = SlipPid::default();
+        let t = fresh.step(0.1 + 1e-9, allowed, 1500.0, DT, &p);
+        assert!((t - 1500.0).abs() < 1e-3, "without an applied torque it starts at the request: {t}");
+    }
+
+    /// `SC.EngageOnRate`: a rising slip engages the controller below the band, as soon as the
+    /// P and D parts ask for a cut: the faster the rise, the earlier.
+    #[test]
+    fn a_fast_rising_slip_engages_before_the_band() {
+        let p = report_params();
+        assert!(p.engage_on_rate, "shipped default");
+        let allowed = 0.1;
+        let ramp = |rate: f64, pid: &mut SlipPid| -> Option<f64> {
+            // slip rising at `rate` per second from 0; the slip at engagement, if any
+            (0..1000).find_map(|k| {
+                let s = rate * k as f64 * DT;
+                (pid.step(s, allowed, 800.0, DT, &p) != SC_INACTIVE).then_some(s)
+            })
+        };
+        // predicted: s + (SC_d/SC_p)·ds/dt > allowed, within a tick
+        for rate in [1.0, 0.2] {
+            let at = ramp(rate, &mut SlipPid::default()).expect("engages");
+            let expect = allowed - p.sc_d / p.sc_p * rate;
+            assert!(at < allowed && (at - expect).abs() <= rate * DT + 1e-12, "rate {rate}: {at} vs {expect}");
+        }
+        let off = SlipControlParams { engage_on_rate: false, ..p.clone() };
+        let mut pid = SlipPid::default();
+        let at = (0..200).find_map(|k| {
+            let s = 1.0 * k as f64 * DT;
+            (pid.step(s, allowed, 800.0, DT, &off) != SC_INACTIVE).then_some(s)
+        });
+        assert!(at.unwrap() > allowed, "the report's engagement: above the band only");
     }
 }

@@ -23,6 +23,12 @@ pub struct SplitParams {
     pub t_split_f2r_passive: f64,
     /// `Dynamic_split_active` [bool]: use the active overflow split.
     pub dynamic_split_active: bool,
+    /// `Split.PassiveOverflow` [bool]: a saturated axle's excess goes to the other axle in the
+    /// passive split (false = the report).
+    pub passive_overflow: bool,
+    /// `Split.RegenByLoad` [bool]: active split in regeneration by dynamic axle load (false =
+    /// the report's rear-first overflow).
+    pub regen_by_load: bool,
 }
 
 impl SplitParams {
@@ -102,10 +108,63 @@ pub fn torque_split(
     }
 }
 
+/// What the load-aware regenerative split needs of the vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxleLoad {
+    /// `VehicleParams.Mass` [kg].
+    pub mass_kg: f64,
+    /// `VehicleParams.WheelRadius` [m].
+    pub wheel_radius_m: f64,
+    /// `VehicleParams.Mass_F2R` [-]: front axle's static share of the weight.
+    pub mass_f2r: f64,
+    /// `VehicleParams.H_CoG` [m].
+    pub h_cog_m: f64,
+    /// `VehicleParams.Wheelbase` [m].
+    pub wheelbase_m: f64,
+}
+
+/// Standard gravity [m/s²].
+pub const G: f64 = 9.80665;
+
+/// The rear axle's share of the vertical load [-] while braking with the total wheel torque
+/// `torque_demand_nm` (< 0): `(1 − Mass_F2R) − (a/g)·H_CoG/L` with `a = |T|/(m·R)`, the load
+/// transfer of a rigid body decelerating on a level road (no aerodynamic or pitch dynamics),
+/// limited to [0, 1].
+pub fn rear_load_share(torque_demand_nm: f64, v: &AxleLoad) -> f64 {
+    let a = torque_demand_nm.abs() / (v.mass_kg * v.wheel_radius_m);
+    let share = (1.0 - v.mass_f2r) - a / G * v.h_cog_m / v.wheelbase_m;
+    if share.is_finite() {
+        share.clamp(0.0, 1.0)
+    } else {
+        1.0 - v.mass_f2r
+    }
+}
+
+/// Load-aware regenerative split (active split, `torque_demand_nm` < 0): the rear axle takes at
+/// most its dynamic load share of the demand, and never more than it can regenerate
+/// (`avail_rear_nm` ≤ 0); the front takes the rest within `avail_front_nm` (≤ 0). What neither
+/// can take is not asked for: the ratios are of the demand and may sum to less than 1. Braking
+/// harder than the load allows on the rear axle locks the rear wheels first, which is unstable;
+/// on the front it is not.
+pub fn regen_split_by_load(
+    torque_demand_nm: f64,
+    avail_front_nm: f64,
+    avail_rear_nm: f64,
+    v: &AxleLoad,
+) -> ForceRatios {
+    let d = torque_demand_nm.abs();
+    if d == 0.0 || !d.is_finite() {
+        return ForceRatios::FRONT_ONLY;
+    }
+    let rear = (rear_load_share(torque_demand_nm, v) * d).min(avail_rear_nm.min(0.0).abs());
+    let front = (d - rear).min(avail_front_nm.min(0.0).abs());
+    ForceRatios { front: front / d, rear: rear / d }
+}
+
 /// Split in degraded mode (a motor derated by fault injection): the passive or active target,
 /// then whatever an axle cannot deliver (`avail_*`: its availability of the demand's sign) moves
 /// to the other axle as far as that one can take it. With healthy motors the report's split
-/// applies unchanged.
+/// applies unchanged. The same rule is the passive split's overflow (`Split.PassiveOverflow`).
 pub fn degraded_split(
     torque_demand_nm: f64,
     target: ForceRatios,
@@ -155,8 +214,18 @@ mod tests {
 
     use super::*;
 
-    const PASSIVE: SplitParams = SplitParams { t_split_f2r_passive: 0.4, dynamic_split_active: false };
-    const ACTIVE: SplitParams = SplitParams { t_split_f2r_passive: 0.4, dynamic_split_active: true };
+    const PASSIVE: SplitParams = SplitParams {
+        t_split_f2r_passive: 0.4,
+        dynamic_split_active: false,
+        passive_overflow: false,
+        regen_by_load: false,
+    };
+    const ACTIVE: SplitParams = SplitParams {
+        t_split_f2r_passive: 0.4,
+        dynamic_split_active: true,
+        passive_overflow: false,
+        regen_by_load: false,
+    };
 
     #[test]
     fn passive_is_exactly_40_60() {
@@ -233,5 +302,64 @@ mod tests {
         let bad =
             SplitParams { t_split_f2r_passive: 1.2, ..crate::model::vars::Vars::with_start_values().params.split };
         assert_eq!(bad.validate().unwrap_err(), "T_split_F2R_passive must be in [0,1], got 1.2");
+    }
+
+    /// CommonRoad parameter set 2 (params/default.toml).
+    fn cr2() -> AxleLoad {
+        let v = crate::model::vars::Vars::with_start_values().params.vehicle;
+        AxleLoad {
+            mass_kg: v.mass,
+            wheel_radius_m: v.wheel_radius,
+            mass_f2r: v.mass_f2r,
+            h_cog_m: v.h_cog,
+            wheelbase_m: v.wheelbase,
+        }
+    }
+
+    #[test]
+    fn rear_load_share_falls_with_the_deceleration_as_the_load_transfer_says() {
+        let v = cr2();
+        // static: the rear axle carries 1 − Mass_F2R = 44.8 %
+        assert!((rear_load_share(-1e-9, &v) - 0.448332).abs() < 1e-6);
+        // 0.3 g: 0.448 − 0.3 · 0.614 / 2.579 = 0.377 (the 38 %)
+        let t = -0.3 * G * v.mass_kg * v.wheel_radius_m;
+        let share = rear_load_share(t, &v);
+        assert!((share - (0.448332 - 0.3 * v.h_cog_m / v.wheelbase_m)).abs() < 1e-6, "{share}");
+        assert!((share - 0.377).abs() < 1e-3, "{share}");
+        // never negative, however hard
+        assert_eq!(rear_load_share(-1e9, &v), 0.0);
+    }
+
+    #[test]
+    fn regen_by_load_gives_the_rear_at_most_its_load_share_and_the_front_the_rest() {
+        let v = cr2();
+        for decel_g in [0.05, 0.1, 0.2, 0.3] {
+            let d = -decel_g * G * v.mass_kg * v.wheel_radius_m;
+            let share = rear_load_share(d, &v);
+            // plenty of availability: exactly the load share, summing to 1
+            let r = regen_split_by_load(d, -5000.0, -5000.0, &v);
+            assert!((r.rear - share).abs() < 1e-12 && (r.front + r.rear - 1.0).abs() < 1e-12, "{r:?}");
+            // a weak rear axle: the rear at its availability, the front the rest
+            let r = regen_split_by_load(d, -5000.0, -100.0, &v);
+            assert!((r.rear * d.abs() - 100.0_f64.min(share * d.abs())).abs() < 1e-9, "{r:?}");
+            assert!((r.front + r.rear - 1.0).abs() < 1e-12);
+            // a weak front axle: the rear still at most its share, the ratios sum to less than 1
+            let r = regen_split_by_load(d, -50.0, -5000.0, &v);
+            assert!(r.rear <= share + 1e-12 && (r.front * d.abs() - 50.0).abs() < 1e-9, "{r:?}");
+            assert!(r.front + r.rear < 1.0);
+        }
+        assert_eq!(regen_split_by_load(0.0, -1.0, -1.0, &v), ForceRatios::FRONT_ONLY);
+    }
+
+    #[test]
+    fn passive_overflow_delivers_the_demand_until_both_axles_saturate() {
+        let target = ForceRatios { front: 0.4, rear: 0.6 };
+        // the case: 3440 N·m, the rear axle limited to 1720 N·m, the front to 2000
+        let r = degraded_split(3440.0, target, 2000.0, 1720.0);
+        assert!(((r.front + r.rear) * 3440.0 - 3440.0).abs() < 1e-9, "{r:?}");
+        assert!((r.rear * 3440.0 - 1720.0).abs() < 1e-9);
+        // beyond both: each at its limit
+        let r = degraded_split(5000.0, target, 2000.0, 1720.0);
+        assert!(((r.front * 5000.0) - 2000.0).abs() < 1e-9 && ((r.rear * 5000.0) - 1720.0).abs() < 1e-9);
     }
 }
