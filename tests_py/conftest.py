@@ -35,6 +35,8 @@ from fmpy.logging import addLoggerProxy
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 FMU_PATH = pathlib.Path(os.environ.get("EVPROPULSION_FMU", ROOT / "target" / "fmu" / "EvPropulsion.fmu"))
 PARAMS_DIR = ROOT / "params"
+with open(PARAMS_DIR / "default.toml", "rb") as _f:
+    DEFAULTS = tomllib.load(_f)  # every parameter's default, nested as in the file
 
 WHEELS = ("FL", "FR", "RL", "RR")
 LAYOUTS = ("rwd.toml", "fwd.toml", "awd_1x1.toml", "awd_2x2.toml", "trimotor_1f2r.toml")

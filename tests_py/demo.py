@@ -24,11 +24,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from vehicle import load_maneuver, maneuver_files, run_cases  # noqa: E402
-from vehicle.metrics import band_excess, low_mu_wheels  # noqa: E402
+from vehicle.chassis import load_parameters  # noqa: E402
+from vehicle.metrics import band_excess, low_mu_wheels, settling, worst_episode  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 WHEELS = ("FL", "FR", "RL", "RR")
 KMH = 3.6
+# runs that end early by design (no slip control on a spinning wheel)
+EXPECTED_SPIN_OUT = {("5212a_split_awd2x2", "active_sc_off"), ("5241_tight_turn_launch_awd2x2", "low_mu_sc_off")}
 
 # what the report says in numbers (section 5), by case and metric
 REPORT = {
@@ -41,6 +44,10 @@ REPORT = {
 
 
 # ------------------------------------------------------------------------------------ metrics
+
+
+def wheel_radius(r):
+    return load_parameters(r.maneuver.parameter_set).R_w
 
 
 def metrics(case, runs):
@@ -56,6 +63,23 @@ def metrics(case, runs):
             except Exception:
                 vals.append("-")
         rows.append((label, *vals))
+
+    def pair(label, a, b, f, fmt="{:.1f}"):
+        vals = []
+        for n in (a, b):
+            try:
+                vals.append(fmt.format(f(runs[n])))
+            except Exception:
+                vals.append("-")
+        rows.append((label, *vals))
+
+    def settle(r):
+        s, o = worst_episode(settling(r))
+        return f"{s:.3f} / {o:.3f}"
+
+    def engaged(r, after=0.0):
+        k = r.t > after
+        return 100 * max(np.mean(r[f"TM.SlipControl.{p}"][k] != -1.0) for p in WHEELS)
 
     kind = runs[names[0]].maneuver.plot
     both("status", lambda r: r.status, "{}")
@@ -80,6 +104,7 @@ def metrics(case, runs):
         )
         both("peak demand [N m]", lambda r: r["MCU.TorqueDemand"].max(), "{:.0f}")
         both("v(end) [km/h]", lambda r: r["vx"][-1] * KMH)
+        both("slip settles [s] / overshoot (worst engagement)", settle, "{}")
     elif kind == "tv":
         both("L2R.Front at end", lambda r: r["TM.L2R.Front"][-1], "{:.3f}")
         both("yaw rate at end [deg/s]", lambda r: np.degrees(r["yaw_rate"][-1]), "{:.2f}")
@@ -90,6 +115,29 @@ def metrics(case, runs):
         )
         both("peak slip [-]", lambda r: max(r[f"TM.Slip.{p}"].max() for p in WHEELS), "{:.3f}")
         both("v(end) [km/h]", lambda r: r["vx"][-1] * KMH)
+    elif kind == "turn":
+        t_ped = lambda r: r.t[np.argmax(r["pedal"] > 0)]  # noqa: E731
+        slip_err = lambda r: max(np.abs(r[f"TM.Slip.{p}"][1:] - r[f"slip.{p}"][:-1]).max() for p in WHEELS)  # noqa: E731
+        peak = lambda r: max(r[f"slip.{p}"].max() for p in WHEELS)  # noqa: E731
+        pair("dry: SC engaged after the pedal, worst wheel [%]", "dry", "dry_report", lambda r: engaged(r, t_ped(r)))
+        pair("dry: v(end) [km/h]", "dry", "dry_report", lambda r: r["vx"][-1] * KMH)
+        pair("dry: max |TM.Slip - chassis slip| [-]", "dry", "dry_report", slip_err, "{:.3f}")
+        pair("dry_kinematic | low_mu: SC engaged [%]", "dry_kinematic", "low_mu", lambda r: engaged(r, t_ped(r)))
+        pair("low_mu | low_mu_sc_off: peak slip [-]", "low_mu", "low_mu_sc_off", peak, "{:.3f}")
+        pair("low_mu | low_mu_sc_off: v(end) [km/h]", "low_mu", "low_mu_sc_off", lambda r: r["vx"][-1] * KMH)
+        pair("low_mu: slip settles [s] / overshoot", "low_mu", "low_mu_sc_off", settle, "{}")
+    elif kind == "regen":
+
+        def locked(r):
+            R = wheel_radius(r)
+            return ",".join(p for p in WHEELS if np.any((r[f"w.{p}"] * R < 0.05 * r["vx"]) & (r["vx"] > 3.0)))
+
+        both("peak braking slip (TM.Slip min) [-]", lambda r: min(r[f"TM.Slip.{p}"].min() for p in WHEELS), "{:.3f}")
+        both("wheels locked (below 5 % of vx)", lambda r: locked(r) or "none", "{}")
+        both("TorqueDemand min (regen) [N m]", lambda r: r["MCU.TorqueDemand"].min(), "{:.0f}")
+        both("rear share of the regen torque at 1 s [-]", lambda r: r.at("TM.F2R.Rear", 1.0), "{:.3f}")
+        both("yaw rate at end [deg/s]", lambda r: np.degrees(r["yaw_rate"][-1]), "{:.2f}")
+        both("v(end) [km/h]", lambda r: r["vx"][-1] * KMH)
     elif kind == "slip":
         both("peak slip, low-mu wheels", lambda r: max(r[f"TM.Slip.{p}"].max() for p in low_mu_wheels(r)), "{:.3f}")
         both(
@@ -97,6 +145,7 @@ def metrics(case, runs):
             lambda r: max(r[f"w.{p}"][r[f"mu.{p}"] < 0.5].max() for p in low_mu_wheels(r)),
         )
         both("slip above the band 0.5 s into the patch [-]", lambda r: band_excess(r, 0.5), "{:.3f}")
+        both("slip settles [s] / overshoot (worst engagement)", settle, "{}")
         both("v(12 s) [km/h]", lambda r: r.at("vx", 12.0) * KMH)
         both("v(end) [km/h]", lambda r: r["vx"][-1] * KMH)
     return rows
@@ -136,6 +185,8 @@ def plot_case(case, runs, path):
         "split": ["torques", "demand", "split", "slips"],
         "tv": ["torques", "swa", "l2r", "slips", "speeds"],
         "slip": ["slips", "torques", "speeds", "sc"],
+        "turn": ["slips", "sc", "torques", "speeds"],
+        "regen": ["slips", "torques", "speeds", "sc"],
     }[kind]
     fig, axes = plt.subplots(len(rows), len(names), figsize=(6.2 * len(names), 2.3 * len(rows)), sharex=True, squeeze=False)
     for j, n in enumerate(names):
@@ -236,7 +287,11 @@ def write_index(out, cases, table, wall):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--fmu", default=str(ROOT / "target" / "fmu" / "EvPropulsion.fmu"))
+    ap.add_argument(
+        "--fmu",
+        default=os.environ.get("EVPROPULSION_FMU", str(ROOT / "target" / "fmu" / "EvPropulsion.fmu")),
+        help="the FMU (default: $EVPROPULSION_FMU, else target/fmu/EvPropulsion.fmu)",
+    )
     ap.add_argument("--out", default=str(ROOT / "out" / "report"))
     ap.add_argument("--short", action="store_true", help="the [short] variants (as `make test`)")
     ap.add_argument("--workers", type=int, default=None)
@@ -276,7 +331,7 @@ def main(argv=None):
     write_index(out, cases, table, wall)
     sim = sum(r.t[-1] for r in results.values())
     print(f"\n{len(results)} runs, {sim:.0f} s simulated in {wall:.0f} s wall; {len(cases)} PNG files and index.html in {out}/")
-    bad = [k for k, r in results.items() if r.status != "ok" and k != ("5212a_split_awd2x2", "active_sc_off")]
+    bad = [k for k, r in results.items() if r.status != "ok" and k not in EXPECTED_SPIN_OUT]
     if bad:
         sys.exit(f"unexpected early ends: {bad}")
 

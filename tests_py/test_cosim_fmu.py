@@ -49,7 +49,7 @@ from fmpy import read_model_description
 
 import vehicle.cosim as cosim_a
 from vehicle import Chassis, FmuHandle, load_maneuver, run_maneuver
-from vehicle_fmu import CONNECTIONS, SSD, build_chassis_fmu, run_maneuver_libcosim
+from vehicle_fmu import build_chassis_fmu, connections, run_maneuver_libcosim, ssd_text
 from vehicle_fmu.cosim_libcosim import STEP_NS
 
 WHEELS = ("FL", "FR", "RL", "RR")
@@ -103,7 +103,7 @@ def maneuver(path, run, duration):
 # ------------------------------------------------------------------------------------------ the FMU
 
 
-def test_chassis_fmu_interface_matches_the_system(chassis_fmu, variables):
+def test_chassis_fmu_interface_matches_the_system(chassis_fmu, variables, fmu_path):
     """The built FMU passes `fmpy validate` (vehicle_fmu adds the ModelStructure pythonfmu 0.7.0
     leaves out); every connection of SystemStructure.ssd is an output of one FMU to an input of
     the other, both Real."""
@@ -113,20 +113,22 @@ def test_chassis_fmu_interface_matches_the_system(chassis_fmu, variables):
     cv = {v.name: v for v in read_model_description(str(chassis_fmu), validate=False).modelVariables}
     fmus = {"propulsion": variables, "chassis": cv}
     ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
-    root = ET.parse(SSD).getroot()
+    root = ET.fromstring(ssd_text(fmu_path))
     conns = [
         (c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
         for c in root.iterfind(".//ssd:Connection", ns)
     ]
-    want = [("propulsion", a, "chassis", b) for a, b in CONNECTIONS["propulsion->chassis"]]
-    want += [("chassis", a, "propulsion", b) for a, b in CONNECTIONS["chassis->propulsion"]]
+    conn = connections(variables)
+    want = [("propulsion", a, "chassis", b) for a, b in conn["propulsion->chassis"]]
+    want += [("chassis", a, "propulsion", b) for a, b in conn["chassis->propulsion"]]
     assert sorted(conns) == sorted(want)
     for e0, c0, e1, c1 in conns:
         assert (fmus[e0][c0].causality, fmus[e0][c0].type) == ("output", "Real"), (e0, c0)
         assert (fmus[e1][c1].causality, fmus[e1][c1].type) == ("input", "Real"), (e1, c1)
     # every EvPropulsion input the chassis provides is connected
-    for n in ["Vehicle.vx", "Vehicle.YawRate"] + [f"PT.W{p}.rotv" for p in WHEELS]:
-        assert ("chassis", n, "propulsion", n) in conns
+    for n in ["Vehicle.vx", "Vehicle.YawRate", "Vehicle.vy"] + [f"PT.W{p}.rotv" for p in WHEELS]:
+        if n in variables:
+            assert ("chassis", n, "propulsion", n) in conns
     assert {"Maneuver", "Run", "Driver.SteeringWheelAngle"} <= set(cv)
 
 

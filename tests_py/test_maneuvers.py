@@ -19,7 +19,7 @@ import pytest
 from conftest import FMU_PATH, WHEELS
 from vehicle import Chassis, Road, SpinOut, load_maneuver, maneuver_files, run_cases
 from vehicle.chassis import _P, mb_rhs
-from vehicle.metrics import allowed_slip, band_excess, low_mu_wheels, on_patch_after
+from vehicle.metrics import allowed_slip, band_excess, low_mu_wheels, on_patch_after, settles, settling
 
 KMH = 3.6
 
@@ -162,22 +162,33 @@ def test_every_maneuver_file_loads():
 # ------------------------------------------------------------------------------- the maneuvers
 
 
+# cases that set the vehicle-aware parameters (TM.RefSpeedMode, SC_regen_active, ...): run in a
+# fixture of their own, so an FMU without those variables fails only their tests
+VEHICLE_AWARE_CASES = ("5241_tight_turn_launch_awd2x2", "5242_regen_ice_awd1x1")
+
+
 @pytest.fixture(scope="module")
 def results():
     if not FMU_PATH.is_file():
         pytest.fail(f"{FMU_PATH} does not exist: run `make fmu` first", pytrace=False)
-    return run_cases(maneuver_files(), FMU_PATH, short=True)
+    return run_cases([f for f in maneuver_files() if f.stem not in VEHICLE_AWARE_CASES], FMU_PATH, short=True)
+
+
+@pytest.fixture(scope="module")
+def aware_results():
+    if not FMU_PATH.is_file():
+        pytest.fail(f"{FMU_PATH} does not exist: run `make fmu` first", pytrace=False)
+    return run_cases([f for f in maneuver_files() if f.stem in VEHICLE_AWARE_CASES], FMU_PATH, short=True)
 
 
 def runs_of(results, case):
     return {run: r for (c, run), r in results.items() if c == case}
 
 
-EXPECTED_SPIN_OUT = {("5212a_split_awd2x2", "active_sc_off")}
+EXPECTED_SPIN_OUT = {("5212a_split_awd2x2", "active_sc_off"), ("5241_tight_turn_launch_awd2x2", "low_mu_sc_off")}
 
 
-def test_no_crash_no_nan_in_any_case(results):
-    assert len(results) >= 20
+def _no_crash_no_nan(results):
     for key, r in results.items():
         if key in EXPECTED_SPIN_OUT:
             assert r.status.startswith("spin-out"), (key, r.status)
@@ -186,6 +197,16 @@ def test_no_crash_no_nan_in_any_case(results):
         assert r.status == "ok", (key, r.status)
         assert r.t[-1] == pytest.approx(r.maneuver.duration)
         assert np.all(np.isfinite(r.data)), key
+
+
+def test_no_crash_no_nan_in_any_case(results):
+    assert len(results) >= 20
+    _no_crash_no_nan(results)
+
+
+def test_no_crash_no_nan_in_the_vehicle_aware_cases(aware_results):
+    assert len(aware_results) >= 8
+    _no_crash_no_nan(aware_results)
 
 
 # -- 5.1.1 main control unit
@@ -405,3 +426,134 @@ def test_fig66_69_with_slip_control_the_car_keeps_climbing_the_15_percent_gradie
     assert np.all(on["vx"][climbing] > 2.0)
     assert np.all(np.diff(on["s"][climbing]) > 0)
     assert on["vx"][-1] > on["vx"][np.argmax(climbing)]
+
+
+# -- slip control: settling after the engagement (no limit cycle)
+
+
+LIMIT_CYCLE_RUNS = [("5212a_split_awd2x2", "active")] + [(c, "with") for c in SLIP_CASES]
+
+
+@pytest.mark.parametrize("case,run", LIMIT_CYCLE_RUNS)
+def test_slip_settles_into_the_band_within_03_s_without_overshoot(results, case, run):
+    """Per engagement of a wheel's slip controller (vehicle.metrics.settling): within 0.3 s the
+    slip stays within the allowed slip +/- 0.03 until the episode ends (release, patch left, end
+    of the run), and it never rises more than 0.1 above the allowed slip. Measured (full runs,
+    worst episode, settle / overshoot): the FMU before the smoother release: 5212a active RL/RR
+    0.74 s / 0.29, an 8 Hz limit cycle with slip 0.04..0.40; 5233 FL/FR at the launch 0.62 s /
+    0.23 (8 Hz); 5232 front axle 0.18 s / 0.111; 5231 0.13 s / 0.046. With it (FMU of 03:09):
+    5212a 0.067 / 0.040, 5231 0.042 / 0.034, 5232 0.112 / 0.071, 5233 0.121 / 0.050."""
+    r = runs_of(results, case)[run]
+    rows = settling(r)
+    assert rows, "the slip controller engaged"
+    assert settles(rows) == [], [(e["wheel"], e["t0"], e["settle"], e["overshoot"], e["hz"]) for e in rows]
+
+
+# -- vehicle-aware reference speed: tight-turn launch (beyond the report)
+
+TURN = "5241_tight_turn_launch_awd2x2"
+
+
+def test_tight_turn_steering_angle_is_a_kinematic_5_m_turn(p2):
+    man = load_maneuver(f"{TURN}.toml")["dry"]
+    delta = man.steering(man.duration) / man.steering_ratio
+    L, b = p2.a + p2.b, p2.b
+    radius = math.hypot(b, L / math.tan(delta))  # of the centre of gravity
+    assert radius == pytest.approx(5.0, abs=0.01)
+    assert delta < p2.steering.max
+
+
+def after_pedal(r):
+    return r.t > r.t[np.argmax(r["pedal"] > 0)]
+
+
+@pytest.mark.parametrize("run", ["dry", "dry_kinematic"])
+def test_tight_turn_dry_no_false_cut(aware_results, run):
+    """Dry road, 30 % pedal (0.25 g) in a 5 m turn: no wheel really slips (chassis slip below 0.04),
+    so the slip controller never engages, and the FMU's slip is the chassis's (measured reference,
+    mode 1: within 0.02; the kinematic estimate, mode 2: within 0.04, the car's sideslip and
+    understeer are not in it)."""
+    r = runs_of(aware_results, TURN)[run]
+    assert r.status == "ok"
+    for p in WHEELS:
+        assert np.all(r[f"TM.SlipControl.{p}"] == -1.0), p
+        assert np.abs(r[f"slip.{p}"]).max() < 0.04
+        # the FMU's slip at t_k+1 is computed from the chassis state at t_k
+        d = np.abs(r[f"TM.Slip.{p}"][1:] - r[f"slip.{p}"][:-1]).max()
+        assert d <= (0.02 if run == "dry" else 0.04), (p, d)
+    assert r["vx"][-1] > 4.0  # the car accelerated: 2 m/s at the pedal step (0.25 g for 1.5 s)
+    assert r["yaw_rate"][-1] * 5.5 > r["vx"][-1]  # still in a tight turn (radius below 5.5 m)
+
+
+def test_tight_turn_dry_report_reference_cuts_the_outer_wheels(aware_results):
+    """The report's reference (every wheel against vx, mode 0) sees the outer front wheel, which
+    rolls 1.2 times as fast as vx, slip about 0.2: the controller cuts its torque on a dry road,
+    and the car ends far slower."""
+    runs = runs_of(aware_results, TURN)
+    rep, dry = runs["dry_report"], runs["dry"]
+    k = after_pedal(rep)
+    assert np.mean(rep["TM.SlipControl.FR"][k] != -1.0) > 0.5
+    assert np.abs(rep["slip.FR"]).max() < 0.04  # no real slip
+    assert rep["vx"][-1] < 0.8 * dry["vx"][-1]
+
+
+def test_tight_turn_low_mu_spin_is_still_controlled(aware_results):
+    """mu 0.3, full pedal (9000 N m asked, 8 times the grip) at 1.7 m/s in the 5 m turn: every
+    wheel really spins; with slip control the slip settles into the band and the car drives on;
+    without it the wheels spin up (peak slip above 0.9). This case does NOT meet the 0.3 s / 0.1
+    criterion of the report's cases, and the limits here say so: at 1.7 m/s the torque keeps
+    rising for the 10 ms motor lag plus about a quarter period of the driveshaft's 13 Hz
+    torsional mode before a cut reaches the tyre, which spins a wheel (1.7 kg m^2 before the
+    shaft) up by about 0.15 of slip whatever the gains; the shaft mode then rings for about
+    0.3 s, faster loops ring longer (docs/TUNING.md). Measured: worst settle 0.34 s, first peak
+    0.16 above the band; the FMU before: 1.04 s, 0.46, an 8-10 Hz cycle."""
+    runs = runs_of(aware_results, TURN)
+    on, off = runs["low_mu"], runs["low_mu_sc_off"]
+    assert on.status == "ok"
+    for p in WHEELS:
+        assert (on[f"TM.SlipControl.{p}"] != -1.0).any(), p
+        assert off[f"slip.{p}"].max() > 0.9
+    rows = settling(on)
+    bad = settles(rows, settle_max=0.4, overshoot_max=0.2)
+    assert bad == [], [(e["wheel"], e["t0"], e["settle"], e["overshoot"], e["hz"]) for e in rows]
+    assert on["vx"][-1] > 3.0
+
+
+# -- regeneration on ice (beyond the report)
+
+REGEN = "5242_regen_ice_awd1x1"
+
+
+def locked(r):
+    """Per wheel: whether it locks (rolls below 5 % of the car's speed while the car moves)."""
+    R = Chassis().params.R_w
+    moving = r["vx"] > 3.0
+    return {p: bool(np.any((r[f"w.{p}"] * R < 0.05 * r["vx"]) & moving)) for p in WHEELS}
+
+
+def test_regen_on_ice_without_braking_slip_control_a_wheel_locks(aware_results):
+    runs = runs_of(aware_results, REGEN)
+    for run in ("regen_sc_off", "report"):
+        r = runs[run]
+        assert r["MCU.TorqueDemand"].min() < -300.0  # the one-pedal map regenerates
+        assert any(locked(r).values()), run
+        assert min(r[f"slip.{p}"].min() for p in WHEELS) < -0.9, run
+    # the report (rear first) locks the rear axle
+    assert locked(runs["report"])["RL"] and locked(runs["report"])["RR"]
+
+
+def test_regen_on_ice_with_braking_slip_control_no_wheel_locks(aware_results):
+    """SC_regen_active: the braking slip stays above -0.15 (SC.RegenSlipThreshold 0.08 plus the
+    settling), no wheel locks, and the car still decelerates by regeneration."""
+    r = runs_of(aware_results, REGEN)["regen_sc_on"]
+    assert r.status == "ok"
+    assert not any(locked(r).values())
+    for p in WHEELS:
+        assert r[f"TM.Slip.{p}"].min() >= -0.15, p
+        assert r[f"slip.{p}"].min() >= -0.15, p
+        assert (r[f"TM.SlipControl.{p}"] != -1.0).any(), p
+    assert r["Battery.Power"].min() < -1e3  # energy recovered
+    # deceleration: more than drag and rolling resistance alone (0.2 m/s^2 at 60 km/h)
+    assert (r["vx"][0] - r["vx"][-1]) / r.t[-1] > 0.5
+    rows = [e for e in settling(r) if e["kind"] == "braking"]
+    assert rows and settles(rows) == [], rows

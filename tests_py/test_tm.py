@@ -8,15 +8,12 @@ v' = v - 16 km/h above 16 km/h.
 """
 
 import math
-import tomllib
 
 import numpy as np
 import pytest
+from conftest import DEFAULTS, WHEELS, run_steps
 
-from conftest import PARAMS_DIR, WHEELS, run_steps
-
-with open(PARAMS_DIR / "default.toml", "rb") as _f:
-    P = tomllib.load(_f)
+P = DEFAULTS
 K = P["TV_gain_params"]
 RATIO = P["Steering_ratio"]
 DMAX = P["Max_steering_angle"]

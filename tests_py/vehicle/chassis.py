@@ -498,7 +498,8 @@ class Chassis:
     Chassis(parameter_set=2, road=Road(), steering_ratio=15.0, v0=0.5, substeps="auto",
             cda=0.66, rho=1.2, c_rr=0.010)
     step(dt, torques, steering_wheel_angle=0.0) -> ChassisState  (torques: N m, FL FR RL RR)
-    fmu_inputs() -> {FMU input name: value} for the current state
+    fmu_inputs() -> {FMU input name: value} for the current state (Vehicle.vy: skip it for an FMU
+                    without that input)
     fmu_parameters() -> the FMU's vehicle parameters for this car
     """
 
@@ -669,7 +670,7 @@ class Chassis:
     def fmu_inputs(self):
         """The FMU inputs the chassis provides, for its current state."""
         st = self.state
-        d = {"Vehicle.vx": st.vx, "Vehicle.YawRate": st.yaw_rate}
+        d = {"Vehicle.vx": st.vx, "Vehicle.vy": st.vy, "Vehicle.YawRate": st.yaw_rate}
         for p, w in zip(WHEELS, st.wheel_speed):
             d[f"PT.W{p}.rotv"] = w
         return d

@@ -4,7 +4,7 @@ Python loop at the maneuver's communication step (1 ms).
 Per step k (t_k = k dt), Gauss-Seidel, FMU first:
 
     1. FMU inputs := driver (pedal, steering-wheel angle at t_k) and chassis state at t_k
-       (Vehicle.vx, Vehicle.YawRate, PT.W*.rotv)
+       (Vehicle.vx, Vehicle.YawRate, PT.W*.rotv, and Vehicle.vy where the FMU has that input)
     2. fmi2DoStep(t_k, dt)            -> the FMU's outputs at t_{k+1}
     3. chassis.step(dt, PT.W*.Trq_Drive (+ brakes), SWA(t_k)) -> chassis state at t_{k+1}
 
@@ -39,6 +39,8 @@ FMU_OUTPUTS = (
     + [f"TM.Slip.{p}" for p in WHEELS]
     + [f"TM.SlipControl.{p}" for p in WHEELS]
     + [f"TM.WheelRequest.{p}" for p in WHEELS]
+    + [f"TM.RefSpeed.{p}" for p in WHEELS]
+    + [f"TM.SlipReport.{p}" for p in WHEELS]
 )
 # chassis quantities recorded every step
 CHASSIS_COLS = (
@@ -52,6 +54,8 @@ CHASSIS_COLS = (
 FMU_INPUTS = ["Driver.GasPedal", "Driver.SteeringWheelAngle", "Vehicle.vx", "Vehicle.YawRate"] + [
     f"PT.W{p}.rotv" for p in WHEELS
 ]
+# fed too where the FMU has them (older FMUs do not): lateral speed of the CoG, ISO 8855 (+ left)
+OPTIONAL_INPUTS = ["Vehicle.vy"]
 
 
 @dataclass
@@ -140,7 +144,7 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
         s.setupExperiment(startTime=0.0)
         s.enterInitializationMode()
         start = dict(chassis.fmu_parameters())
-        start.update(chassis.fmu_inputs())
+        start.update({k: v for k, v in chassis.fmu_inputs().items() if k in var})
         start["Driver.GasPedal"] = man.pedal(0.0)
         start["Driver.SteeringWheelAngle"] = man.steering(0.0)
         start.update(man.fmu)
@@ -148,11 +152,13 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
         s.exitInitializationMode()
 
         # direct ctypes calls with prebuilt arrays: fmpy's setReal/getReal build them per call
-        in_vr = (ctypes.c_uint * len(FMU_INPUTS))(*[var[nm].valueReference for nm in FMU_INPUTS])
-        in_val = (ctypes.c_double * len(FMU_INPUTS))()
+        in_names = FMU_INPUTS + [nm for nm in OPTIONAL_INPUTS if nm in var]
+        has_vy = "Vehicle.vy" in in_names
+        in_vr = (ctypes.c_uint * len(in_names))(*[var[nm].valueReference for nm in in_names])
+        in_val = (ctypes.c_double * len(in_names))()
         out_vr = (ctypes.c_uint * len(out_names))(*[var[nm].valueReference for nm in out_names])
         out_val = (ctypes.c_double * len(out_names))()
-        n_in, n_out = len(FMU_INPUTS), len(out_names)
+        n_in, n_out = len(in_names), len(out_names)
         comp = s.component
         set_real, get_real, do_step = s.fmi2SetReal, s.fmi2GetReal, s.fmi2DoStep
 
@@ -185,6 +191,8 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
             in_val[2] = st.vx
             in_val[3] = st.yaw_rate
             in_val[4], in_val[5], in_val[6], in_val[7] = st.wheel_speed
+            if has_vy:
+                in_val[8] = st.vy
             record(k, st, pedal, swa, brake, chassis.last_substeps)
             if set_real(comp, in_vr, n_in, in_val) > 1 or do_step(comp, t, dt, 1) > 1:
                 status = f"FMU error at t = {t:.3f} s"

@@ -94,12 +94,25 @@ def _complete_model_structure(fmu):
             z.writestr(info.filename, data)
 
 
+def ssd_text(evp_fmu):
+    """SystemStructure.ssd for the propulsion FMU `evp_fmu`: its lines naming an optional input
+    (Vehicle.vy) dropped when that FMU does not have the input (an older build)."""
+    from fmpy import read_model_description
+
+    names = {v.name for v in read_model_description(str(evp_fmu), validate=False).modelVariables}
+    from .cosim_libcosim import OPTIONAL_INPUTS
+
+    drop = [n for n in OPTIONAL_INPUTS if n not in names]
+    lines = SSD.read_text().splitlines(keepends=True)
+    return "".join(ln for ln in lines if not any(f'"{n}"' in ln for n in drop))
+
+
 def make_system(dest, evp_fmu, chassis_fmu):
-    """A directory `dest` holding SystemStructure.ssd and the two FMUs it names (symbolic links,
-    copies where links fail), ready for CosimExecution.from_ssp_file(str(dest))."""
+    """A directory `dest` holding SystemStructure.ssd (see ssd_text) and the two FMUs it names
+    (symbolic links, copies where links fail), ready for CosimExecution.from_ssp_file(str(dest))."""
     dest = pathlib.Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
-    shutil.copy2(SSD, dest / "SystemStructure.ssd")
+    (dest / "SystemStructure.ssd").write_text(ssd_text(evp_fmu))
     for src, name in ((evp_fmu, "EvPropulsion.fmu"), (chassis_fmu, f"{MODEL_IDENTIFIER}.fmu")):
         link = dest / name
         if link.exists() or link.is_symlink():
@@ -111,6 +124,6 @@ def make_system(dest, evp_fmu, chassis_fmu):
     return dest
 
 
-from .cosim_libcosim import CONNECTIONS, run_maneuver_libcosim  # noqa: E402
+from .cosim_libcosim import CONNECTIONS, connections, run_maneuver_libcosim  # noqa: E402
 
-__all__ = ["build_chassis_fmu", "make_system", "run_maneuver_libcosim", "CONNECTIONS", "SSD"]
+__all__ = ["build_chassis_fmu", "make_system", "ssd_text", "run_maneuver_libcosim", "CONNECTIONS", "connections", "SSD"]

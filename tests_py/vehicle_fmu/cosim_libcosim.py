@@ -42,8 +42,23 @@ STEP_NS = 1_000_000
 # (propulsion variable, chassis variable): torques to the chassis, chassis state to the FMU
 CONNECTIONS = {
     "propulsion->chassis": [(f"PT.W{p}.Trq_Drive", f"PT.W{p}.Trq_Drive") for p in WHEELS],
-    "chassis->propulsion": [(n, n) for n in ["Vehicle.vx", "Vehicle.YawRate"] + [f"PT.W{p}.rotv" for p in WHEELS]],
+    "chassis->propulsion": [
+        (n, n) for n in ["Vehicle.vx", "Vehicle.YawRate", "Vehicle.vy"] + [f"PT.W{p}.rotv" for p in WHEELS]
+    ],
 }
+# inputs of EvPropulsion that older builds do not have: connected only where the FMU has them
+OPTIONAL_INPUTS = ("Vehicle.vy",)
+
+
+def connections(evp_variables):
+    """CONNECTIONS without the optional inputs the propulsion FMU lacks (evp_variables: its names)."""
+    return {
+        "propulsion->chassis": CONNECTIONS["propulsion->chassis"],
+        "chassis->propulsion": [
+            (a, b) for a, b in CONNECTIONS["chassis->propulsion"] if b not in OPTIONAL_INPUTS or b in evp_variables
+        ],
+    }
+
 
 # run_maneuver's chassis column -> the chassis FMU's output
 CHASSIS_OUT = (
@@ -135,7 +150,7 @@ def run_maneuver_libcosim(man, evp_fmu, chassis_fmu, ssp=True, short=False, work
         for a, b in CONNECTIONS["propulsion->chassis"]:
             if ex.connect_real_variables(ip, vp[a][0], ic, vc[b][0]) != 0:
                 raise RuntimeError(f"libcosim could not connect propulsion.{a} -> chassis.{b}")
-        for a, b in CONNECTIONS["chassis->propulsion"]:
+        for a, b in connections(vp)["chassis->propulsion"]:
             if ex.connect_real_variables(ic, vc[a][0], ip, vp[b][0]) != 0:
                 raise RuntimeError(f"libcosim could not connect chassis.{a} -> propulsion.{b}")
 
@@ -145,7 +160,8 @@ def run_maneuver_libcosim(man, evp_fmu, chassis_fmu, ssp=True, short=False, work
     ref = Chassis(parameter_set=man.parameter_set, road=man.road, steering_ratio=man.steering_ratio, v0=man.v0)
     start = {"ParamsFile": man.layout}
     start.update(ref.fmu_parameters())
-    start.update(ref.fmu_inputs())  # also transferred by the connections during initialization
+    # (also transferred by the connections during initialization)
+    start.update({k: v for k, v in ref.fmu_inputs().items() if k in vp})
     start["Driver.GasPedal"] = man.pedal(0.0)
     start["Driver.SteeringWheelAngle"] = man.steering(0.0)
     start.update(man.fmu)
