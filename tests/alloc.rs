@@ -2,8 +2,8 @@
 //! fmi2SetReal → fmi2DoStep → fmi2GetReal on the exported C functions (DESIGN §4).
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::ffi::{c_char, c_void, CString};
 use std::cell::Cell;
+use std::ffi::{c_char, c_void, CString};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use ev_propulsion::fmi2::types::*;
