@@ -396,13 +396,17 @@ impl SlipControl {
         let (w, v, rad, vmin) =
             (&inputs.wheel_speed_radps, &inputs.ref_speed_mps, inputs.wheel_radius_m, params.min_speed_mps);
         let slip: [f64; 4] = std::array::from_fn(|i| wheel_slip(w[i], rad, v[i], vmin));
-        let scale: [f64; 4] = std::array::from_fn(|i| pd_scale((w[i] * rad).abs().max(v[i].abs()).max(vmin), params));
         let slip_report: [f64; 4] = std::array::from_fn(|i| report_slip(w[i], rad, v[i], vmin));
         let mut out = SlipOutputs { slip, torque_nm: [SC_INACTIVE; 4], active: [false; 4], slip_report };
         if !params.sc_active {
             self.reset();
             return out;
         }
+        let scale: [f64; 4] = if params.gain_schedule_speed_mps > 0.0 {
+            std::array::from_fn(|i| pd_scale((w[i] * rad).abs().max(v[i].abs()).max(vmin), params))
+        } else {
+            [1.0; 4]
+        };
         let allowed = allowed_slip(inputs.pedal, params);
         let req = &inputs.request_nm;
         for (axle, &n) in n_motor.iter().enumerate() {
