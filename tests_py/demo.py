@@ -31,15 +31,15 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 WHEELS = ("FL", "FR", "RL", "RR")
 KMH = 3.6
 # runs that end early by design (no slip control on a spinning wheel)
-EXPECTED_SPIN_OUT = {("5212a_split_awd2x2", "active_sc_off"), ("5241_tight_turn_launch_awd2x2", "low_mu_sc_off")}
+EXPECTED_SPIN_OUT = {("5212a_split_awd2x2", "active_sc_off"), ("x1_tight_turn_launch_awd2x2", "low_mu_sc_off")}
 
 # what the report says in numbers (section 5), by case and metric
 REPORT = {
     ("5211_split_awd1x1", "front share rises at [s]"): "~0.3 (active)",
-    ("5231_split_mu_awd2x2", "peak slip, low-mu wheels"): "0.9 / 0.3",
     ("5231_split_mu_awd2x2", "peak wheel speed, low-mu wheels [rad/s]"): "~90 / ~60 (RL)",
     ("5231_split_mu_awd2x2", "v(12 s) [km/h]"): "~18 (without)",
-    ("5233_gradient_split_mu_awd2x2", "peak slip, low-mu wheels"): "2.3 / 1.5 (other slip def.)",
+    ("5231_split_mu_awd2x2", "peak slip, report's definition (wR - v)/v"): "0.9 / 0.3",
+    ("5233_gradient_split_mu_awd2x2", "peak slip, report's definition (wR - v)/v"): "2.3 / 1.5",
 }
 
 
@@ -140,6 +140,12 @@ def metrics(case, runs):
         both("v(end) [km/h]", lambda r: r["vx"][-1] * KMH)
     elif kind == "slip":
         both("peak slip, low-mu wheels", lambda r: max(r[f"TM.Slip.{p}"].max() for p in low_mu_wheels(r)), "{:.3f}")
+        if all("TM.SlipReport.FL" in r for r in runs.values()):
+            both(
+                "peak slip, report's definition (wR - v)/v",
+                lambda r: max(r[f"TM.SlipReport.{p}"].max() for p in low_mu_wheels(r)),
+                "{:.3f}",
+            )
         both(
             "peak wheel speed, low-mu wheels [rad/s]",
             lambda r: max(r[f"w.{p}"][r[f"mu.{p}"] < 0.5].max() for p in low_mu_wheels(r)),
@@ -309,7 +315,7 @@ def main(argv=None):
         el = time.perf_counter() - start
         print(f"\r[{'#' * k}{'.' * (n - k)}] {done}/{total} {el:5.0f} s  {label:<55}", end="", flush=True)
 
-    print(f"EvPropulsion demo: {len(files)} cases of report section 5, FMU + CommonRoad chassis at 1 ms")
+    print(f"EvPropulsion demo: {len(files)} cases (report section 5 and beyond), FMU + CommonRoad chassis at 1 ms")
     results = run_cases(files, args.fmu, short=args.short, workers=args.workers, progress=progress)
     print()
     cases, table = {}, []

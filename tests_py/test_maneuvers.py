@@ -164,7 +164,7 @@ def test_every_maneuver_file_loads():
 
 # cases that set the vehicle-aware parameters (TM.RefSpeedMode, SC_regen_active, ...): run in a
 # fixture of their own, so an FMU without those variables fails only their tests
-VEHICLE_AWARE_CASES = ("5241_tight_turn_launch_awd2x2", "5242_regen_ice_awd1x1")
+VEHICLE_AWARE_CASES = ("x1_tight_turn_launch_awd2x2", "x2_regen_ice_awd1x1")
 
 
 @pytest.fixture(scope="module")
@@ -185,7 +185,7 @@ def runs_of(results, case):
     return {run: r for (c, run), r in results.items() if c == case}
 
 
-EXPECTED_SPIN_OUT = {("5212a_split_awd2x2", "active_sc_off"), ("5241_tight_turn_launch_awd2x2", "low_mu_sc_off")}
+EXPECTED_SPIN_OUT = {("5212a_split_awd2x2", "active_sc_off"), ("x1_tight_turn_launch_awd2x2", "low_mu_sc_off")}
 
 
 def _no_crash_no_nan(results):
@@ -451,7 +451,7 @@ def test_slip_settles_into_the_band_within_03_s_without_overshoot(results, case,
 
 # -- vehicle-aware reference speed: tight-turn launch (beyond the report)
 
-TURN = "5241_tight_turn_launch_awd2x2"
+TURN = "x1_tight_turn_launch_awd2x2"
 
 
 def test_tight_turn_steering_angle_is_a_kinematic_5_m_turn(p2):
@@ -521,7 +521,7 @@ def test_tight_turn_low_mu_spin_is_still_controlled(aware_results):
 
 # -- regeneration on ice (beyond the report)
 
-REGEN = "5242_regen_ice_awd1x1"
+REGEN = "x2_regen_ice_awd1x1"
 
 
 def locked(r):

@@ -61,7 +61,8 @@ MANEUVER_DIR = pathlib.Path(__file__).resolve().parents[1] / "maneuvers"
 
 
 def maneuver_files():
-    """The maneuver files, sorted by name (their names start with the report's section)."""
+    """The maneuver files, sorted by name (the report's cases start with their section, the cases
+    beyond the report with x)."""
     return sorted(MANEUVER_DIR.glob("*.toml"))
 
 

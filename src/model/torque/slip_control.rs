@@ -58,16 +58,16 @@
 //!   tri-motor, active split), the three split-μ maneuvers 5.2.3 and a
 //!   full-pedal launch in a 5 m turn on μ 0.3, CommonRoad chassis, with the
 //!   motor delay (10 ms) and the driveshaft in the loop: on the report's cases
-//!   the slip settles within ±0.03 of the band ≤ 0.12 s after engagement and
-//!   overshoots it by ≤ 0.078; 0.5 s into the 5.2.3 patches it is ≤ 0.0045
-//!   above the band. The neighbourhood (`SC_p` 2000–3000, `SC_i`
-//!   120000–250000, `SC_d` 120–150) stays within 0.095 and 0.21 s
+//!   the slip settles within ±0.03 of the band ≤ 0.17 s after engagement and
+//!   overshoots it by ≤ 0.070; 0.5 s into the 5.2.3 patches it is ≤ 0.005
+//!   above the band. All 27 points of `SC_p` 2500–3500 × `SC_i`
+//!   150000–250000 × `SC_d` 100–150 stay within 0.082 and 0.21 s
 //!   (docs/TUNING.md). The derivative is unfiltered, so with noisy wheel
 //!   speeds lower `SC_d`.
 //! * **Engagement on the rate (`SC.EngageOnRate`).** The controller also
 //!   engages before the slip reaches the band when the P and D parts together
 //!   ask for a cut (`SC_p·e + SC_d·ds/dt > 0`, i.e. the slip predicted
-//!   `SC_d/SC_p` ≈ 50 ms ahead is above the band): the motor's 10 ms and the
+//!   `SC_d/SC_p` = 40 ms ahead is above the band): the motor's 10 ms and the
 //!   driveshaft's quarter period (about 20 ms) pass before a cut reaches the
 //!   tyre, and a wheel spinning up fast overshoots by that much. Off = the
 //!   report's engagement on the slip alone.
