@@ -82,9 +82,10 @@ maps: venv fmu
 
 # Real-time benchmark (issue 6): the packaged FMU through fmpy (20 s maneuver), then the Rust host
 # that dlopens it and steps it 10^6 times per layout and step size; table in out/bench.md.
+# BENCH_ARGS=--closed-loop also switches on the closed-loop torque vectoring.
 bench: venv fmu
 	$(PY) bench/fmpy_bench.py $(FMU) out/bench_fmpy.md
-	cargo run -q --release -p bench -- --fmu $(FMU) --out out/bench.md --fmpy out/bench_fmpy.md
+	cargo run -q --release -p bench -- --fmu $(FMU) --out out/bench.md --fmpy out/bench_fmpy.md $(BENCH_ARGS)
 
 clippy:
 	cargo clippy --workspace --all-targets -- -D warnings

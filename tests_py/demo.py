@@ -25,14 +25,26 @@ import matplotlib.pyplot as plt  # noqa: E402
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from vehicle import load_maneuver, maneuver_files, run_cases  # noqa: E402
 from vehicle.chassis import load_parameters  # noqa: E402
-from vehicle.metrics import band_excess, low_mu_wheels, settling, worst_episode  # noqa: E402
+from vehicle.metrics import (  # noqa: E402
+    CLOSED_LOOP_SPINS,
+    EXPECTED_SPIN_OUT,
+    band_excess,
+    low_mu_wheels,
+    max_sideslip,
+    moment_torque_difference,
+    settling,
+    sine_with_dwell,
+    step_response,
+    torque_difference,
+    within_mu_limit,
+    worst_episode,
+    yaw_rate_reference,
+    yaw_rate_rms_error,
+)
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 WHEELS = ("FL", "FR", "RL", "RR")
 KMH = 3.6
-# runs that end early by design (no slip control on a spinning wheel)
-EXPECTED_SPIN_OUT = {("5212a_split_awd2x2", "active_sc_off"), ("x1_tight_turn_launch_awd2x2", "low_mu_sc_off")}
-
 # what the report says in numbers (section 5), by case and metric
 REPORT = {
     ("5211_split_awd1x1", "front share rises at [s]"): "~0.3 (active)",
@@ -73,6 +85,19 @@ def metrics(case, runs):
                 vals.append("-")
         rows.append((label, *vals))
 
+    def more(label, f, fmt="{:.1f}"):
+        """The runs after the first two, one row each (the table has two run columns)."""
+        for n in names[2:]:
+            try:
+                v = fmt.format(f(runs[n]))
+            except Exception:
+                v = "-"
+            rows.append((f"{n}: {label}", v, ""))
+
+    def all_runs(label, f, fmt="{:.1f}"):
+        both(label, f, fmt)
+        more(label, f, fmt)
+
     def settle(r):
         s, o = worst_episode(settling(r))
         return f"{s:.3f} / {o:.3f}"
@@ -82,6 +107,9 @@ def metrics(case, runs):
         return 100 * max(np.mean(r[f"TM.SlipControl.{p}"][k] != -1.0) for p in WHEELS)
 
     kind = runs[names[0]].maneuver.plot
+    if kind.startswith("yaw"):
+        yaw_metrics(kind, all_runs)
+        return rows
     both("status", lambda r: r.status, "{}")
     if kind == "mcu":
         both("v(5 s) [km/h]", lambda r: r.at("vx", 5.0) * KMH)
@@ -157,6 +185,31 @@ def metrics(case, runs):
     return rows
 
 
+def yaw_metrics(kind, add):
+    """Rows of the closed-loop torque-vectoring cases (x3..x7), through add(label, f, fmt): TV off |
+    open loop in the two run columns, the closed-loop runs as extra rows."""
+    add("status", lambda r: r.status, "{}")
+    if kind == "yaw_ramp":
+        add("RMS yaw-rate error vs TV.YawRateRef, from 1 s into the ramp [rad/s]", yaw_rate_rms_error, "{:.4f}")
+        add("yaw rate at end [deg/s]", lambda r: np.degrees(r["yaw_rate"][-1]), "{:.2f}")
+    elif kind == "yaw_step":
+        add("yaw-rate overshoot (peak / steady - 1) [%]", lambda r: 100 * step_response(r)["overshoot"], "{:.1f}")
+        add("settling time to +/-5 % from the step [s]", lambda r: step_response(r)["settle"], "{:.3f}")
+        add("steady yaw rate [deg/s]", lambda r: np.degrees(step_response(r)["steady"]), "{:.2f}")
+    elif kind == "yaw_sdw":
+        add("first yaw-rate peak after the sign change [deg/s]", lambda r: np.degrees(sine_with_dwell(r)["psi_peak"]), "{:.1f}")
+        add("yaw rate at COS + 1.0 s / peak (FMVSS <= 0.35)", lambda r: sine_with_dwell(r)["ratio_1s"], "{:.3f}")
+        add("yaw rate at COS + 1.75 s / peak (FMVSS <= 0.20)", lambda r: sine_with_dwell(r)["ratio_175s"], "{:.3f}")
+        add("lateral displacement at BOS + 1.07 s [m] (>= 1.83)", lambda r: sine_with_dwell(r)["lateral_107"], "{:.2f}")
+    elif kind == "yaw_mu":
+        add("max |r| / (TV.MuMax g / vx)", lambda r: within_mu_limit(r)[0], "{:.3f}")
+        add("max |vx r| / (mu g)", lambda r: within_mu_limit(r)[1], "{:.3f}")
+        add("yaw rate at end [deg/s]", lambda r: np.degrees(r["yaw_rate"][-1]), "{:.2f}")
+    add("max |sideslip| [deg]", max_sideslip, "{:.1f}")
+    add("max |TV.YawMomentRequest| [N m]", lambda r: np.abs(r["TV.YawMomentRequest"]).max(), "{:.0f}")
+    add("v(end) [km/h]", lambda r: r["vx"][-1] * KMH, "{:.1f}")
+
+
 # ------------------------------------------------------------------------------------ plots
 
 
@@ -193,7 +246,7 @@ def plot_case(case, runs, path):
         "slip": ["slips", "torques", "speeds", "sc"],
         "turn": ["slips", "sc", "torques", "speeds"],
         "regen": ["slips", "torques", "speeds", "sc"],
-    }[kind]
+    }.get(kind) or ["yawref", "swa", "dtrq", "torques", "slips"]  # yaw_*: closed-loop vectoring
     fig, axes = plt.subplots(len(rows), len(names), figsize=(6.2 * len(names), 2.3 * len(rows)), sharex=True, squeeze=False)
     for j, n in enumerate(names):
         r = runs[n]
@@ -233,6 +286,18 @@ def plot_case(case, runs, path):
                 ax2.plot(r.t, r["vx"] * KMH, "k", lw=1.0)
                 ax2.plot(r.t, np.degrees(r["yaw_rate"]), "r", lw=0.8)
                 ax2.set_ylabel("vx [km/h] (black), yaw rate [deg/s] (red)", fontsize=7)
+            elif what == "yawref":
+                ax.plot(r.t, np.degrees(r["yaw_rate"]), "r", lw=1.0, label="yaw rate")
+                ax.plot(r.t, np.degrees(yaw_rate_reference(r)), "k--", lw=0.9, label="reference (TV.YawRateRef)")
+                ax.set_ylabel("yaw rate [deg/s]")
+                ax.legend(fontsize=7)
+            elif what == "dtrq":
+                for a in ("F", "R"):
+                    ax.plot(r.t, torque_difference(r, a), lw=0.9, label=f"{a}R - {a}L")
+                if "TV.YawMomentRequest" in r and np.any(r["TV.YawMomentRequest"] != 0):
+                    ax.plot(r.t, moment_torque_difference(r), "k--", lw=0.8, label="M 2R / track (both axles)")
+                ax.set_ylabel("right - left torque [N m]")
+                ax.legend(fontsize=7, ncol=3)
             elif what == "inputs":
                 ax.plot(r.t, r["pedal"] * 100, label="gas pedal [%]")
                 ax.set_ylabel("gas pedal [%]")
@@ -328,8 +393,9 @@ def main(argv=None):
         for metric, *vals in metrics(f.stem, runs):
             table.append((label, metric, *vals, REPORT.get((f.stem, metric), "")))
             label = ""
-        for n in names[2:]:
-            table.append(("", f"{n}: status", runs[n].status, "", ""))
+        if not man.plot.startswith("yaw"):  # (the yaw cases list every run's rows themselves)
+            for n in names[2:]:
+                table.append(("", f"{n}: status", runs[n].status, "", ""))
         plot_case(f.stem, runs, out / f"{f.stem}.png")
     wall = time.perf_counter() - start
     print()
@@ -337,7 +403,7 @@ def main(argv=None):
     write_index(out, cases, table, wall)
     sim = sum(r.t[-1] for r in results.values())
     print(f"\n{len(results)} runs, {sim:.0f} s simulated in {wall:.0f} s wall; {len(cases)} PNG files and index.html in {out}/")
-    bad = [k for k, r in results.items() if r.status != "ok" and k not in EXPECTED_SPIN_OUT]
+    bad = [k for k, r in results.items() if r.status != "ok" and k not in EXPECTED_SPIN_OUT | CLOSED_LOOP_SPINS]
     if bad:
         sys.exit(f"unexpected early ends: {bad}")
 

@@ -19,7 +19,21 @@ import pytest
 from conftest import FMU_PATH, WHEELS
 from vehicle import Chassis, Road, SpinOut, load_maneuver, maneuver_files, run_cases
 from vehicle.chassis import _P, mb_rhs
-from vehicle.metrics import allowed_slip, band_excess, low_mu_wheels, on_patch_after, settles, settling
+from vehicle.metrics import (
+    EXPECTED_SPIN_OUT,
+    allowed_slip,
+    band_excess,
+    low_mu_wheels,
+    max_sideslip,
+    on_patch_after,
+    settles,
+    settling,
+    sine_with_dwell,
+    step_response,
+    within_mu_limit,
+    yaw_rate_reference,
+    yaw_rate_rms_error,
+)
 
 KMH = 3.6
 
@@ -165,13 +179,24 @@ def test_every_maneuver_file_loads():
 # cases that set the vehicle-aware parameters (TM.RefSpeedMode, SC_regen_active, ...): run in a
 # fixture of their own, so an FMU without those variables fails only their tests
 VEHICLE_AWARE_CASES = ("x1_tight_turn_launch_awd2x2", "x2_regen_ice_awd1x1")
+# cases of the closed-loop yaw-rate torque vectoring (TV_closed_loop, TV.*): likewise
+YAW_CASES = (
+    "x3_ramp_steer_awd2x2",
+    "x3_ramp_steer_trimotor",
+    "x4_step_steer_awd2x2",
+    "x4_step_steer_trimotor",
+    "x5_sine_dwell_awd2x2",
+    "x6_low_mu_turn_awd2x2",
+    "x7_ramp_to_limit_awd2x2",
+)
 
 
 @pytest.fixture(scope="module")
 def results():
     if not FMU_PATH.is_file():
         pytest.fail(f"{FMU_PATH} does not exist: run `make fmu` first", pytrace=False)
-    return run_cases([f for f in maneuver_files() if f.stem not in VEHICLE_AWARE_CASES], FMU_PATH, short=True)
+    own = VEHICLE_AWARE_CASES + YAW_CASES
+    return run_cases([f for f in maneuver_files() if f.stem not in own], FMU_PATH, short=True)
 
 
 @pytest.fixture(scope="module")
@@ -183,9 +208,6 @@ def aware_results():
 
 def runs_of(results, case):
     return {run: r for (c, run), r in results.items() if c == case}
-
-
-EXPECTED_SPIN_OUT = {("5212a_split_awd2x2", "active_sc_off"), ("x1_tight_turn_launch_awd2x2", "low_mu_sc_off")}
 
 
 def _no_crash_no_nan(results):
@@ -557,3 +579,110 @@ def test_regen_on_ice_with_braking_slip_control_no_wheel_locks(aware_results):
     assert (r["vx"][0] - r["vx"][-1]) / r.t[-1] > 0.5
     rows = [e for e in settling(r) if e["kind"] == "braking"]
     assert rows and settles(rows) == [], rows
+
+
+# -- closed-loop yaw-rate torque vectoring (beyond the report)
+#
+# Measured with TV off (FMU of the lead's first closed-loop build, 03:41): the chassis is almost
+# neutral, K_us = (vx delta / r - L) / vx^2 in steady state at 80 km/h 0.00001..0.00004 rad s^2/m
+# up to 0.45 g, 0.00008 at 0.65 g, 0.00017 at 0.81 g (at 50 km/h -0.00003..-0.00008); it holds
+# 40 deg SWA at 80 km/h (0.81 g) and spins out at 45 deg (limit oversteer).
+
+
+@pytest.fixture(scope="module")
+def yaw_results():
+    if not FMU_PATH.is_file():
+        pytest.fail(f"{FMU_PATH} does not exist: run `make fmu` first", pytrace=False)
+    return run_cases([f for f in maneuver_files() if f.stem in YAW_CASES], FMU_PATH, short=True)
+
+
+SPIN_SIDESLIP_DEG = 20.0  # a car whose sideslip passes this has spun, whether or not a wheel stopped
+
+
+CLOSED_LOOP_OPEN = pytest.mark.xfail(
+    strict=True,
+    reason="closed-loop torque vectoring is not finished (default off): at the limit its moment is made by braking "
+    "the loaded outer wheels once slip control cuts the unloaded inner ones, and the car spins in the sine with "
+    "dwell at 91 and 270 deg and in the ramp past the limit; on mu 0.3 it reaches 1.11 of the mu limit",
+)
+
+
+@CLOSED_LOOP_OPEN
+def test_no_crash_no_nan_in_the_yaw_rate_cases(yaw_results):
+    assert len(yaw_results) >= 15
+    _no_crash_no_nan(yaw_results)
+
+
+@CLOSED_LOOP_OPEN
+def test_closed_loop_never_spins_out(yaw_results):
+    """Every closed-loop run ends at its duration (the chassis reports no spin-out) and its sideslip
+    stays below 20 deg (TV off: at most 10 deg, in the sine with dwell at 180 deg)."""
+    bad = []
+    for (case, run), r in yaw_results.items():
+        if run.startswith("closed_loop"):
+            beta = max_sideslip(r)
+            if r.status != "ok" or beta > SPIN_SIDESLIP_DEG:
+                bad.append((case, run, r.status, round(beta, 1)))
+    assert bad == []
+
+
+def test_tv_off_and_open_loop_ask_no_yaw_moment(yaw_results):
+    for (case, run), r in yaw_results.items():
+        if not run.startswith("closed_loop"):
+            assert np.all(r["TV.YawMomentRequest"] == 0.0), (case, run)
+
+
+def test_reference_yaw_rate_is_the_formula_in_every_run(yaw_results):
+    """TV.YawRateRef (computed also with the loop off) against vehicle.metrics' formula with the
+    run's parameters, in closed loop through the FMU's first-order lag (TV.RefTimeConstant):
+    equal within 1e-6 rad/s + 1e-4 of the largest reference."""
+    for (case, run), r in yaw_results.items():
+        got, want = r["TV.YawRateRef"], yaw_rate_reference(r, source="formula")
+        assert np.abs(got - want).max() < 1e-6 + 1e-4 * np.abs(want).max(), (case, run)
+
+
+@pytest.mark.parametrize("case", ["x3_ramp_steer_awd2x2", "x3_ramp_steer_trimotor"])
+def test_ramp_steer_closed_loop_halves_the_rms_yaw_rate_error(yaw_results, case):
+    runs = runs_of(yaw_results, case)
+    rms = {n: yaw_rate_rms_error(r) for n, r in runs.items()}
+    assert rms["closed_loop"] <= 0.5 * rms["open_loop"], rms
+
+
+@pytest.mark.parametrize("case", ["x4_step_steer_awd2x2", "x4_step_steer_trimotor"])
+def test_step_steer_closed_loop_overshoot_at_most_15_percent(yaw_results, case):
+    runs = runs_of(yaw_results, case)
+    fig = {n: step_response(r) for n, r in runs.items()}
+    assert fig["tv_off"]["overshoot"] < 0.15  # the chassis itself (measured 3.6 %)
+    assert fig["closed_loop"]["overshoot"] <= 0.15, fig
+    # and it settles (within 5 % of its steady state) before the end of the hold
+    assert fig["closed_loop"]["settle"] < 2.0, fig
+
+
+@CLOSED_LOOP_OPEN
+def test_low_mu_closed_loop_stays_within_the_mu_limit(yaw_results):
+    """mu 0.3, TV.MuMax 0.3: from the steer-in on, |yaw rate| <= 1.05 TV.MuMax g / vx and
+    |vx r| <= 1.05 mu g (TV off: 0.35 and 1.04 of its dry-road TV.MuMax limit and of mu g)."""
+    runs = runs_of(yaw_results, "x6_low_mu_turn_awd2x2")
+    figs = {n: within_mu_limit(r) for n, r in runs.items()}
+    yaw, ay = figs["closed_loop"]
+    assert yaw <= 1.05 and ay <= 1.05, figs
+    # with the dry road's TV.MuMax the reference asks too much; the car must not spin all the same
+    # (test_closed_loop_never_spins_out) and keeps within its own limit
+    assert figs["closed_loop_mu_default"][0] <= 1.05, figs
+
+
+@CLOSED_LOOP_OPEN
+def test_sine_with_dwell_fmvss126_yaw_rate_ratios(yaw_results):
+    """FMVSS 126 S5.2: the yaw rate 1.0 s after the completion of steer at most 35 %, 1.75 s after at
+    most 20 % of the first peak after the steering wheel changes sign. TV off meets them (ratio at
+    1 s about 0.02 at 180 deg); the closed loop must, at 91 (6.5 A), 180 and 270 deg. The open
+    loop spins out at 180 deg (expected, see the file)."""
+    runs = runs_of(yaw_results, "x5_sine_dwell_awd2x2")
+    figs = {n: sine_with_dwell(r) for n, r in runs.items()}
+    assert figs["tv_off"]["ratio_1s"] <= 0.35 and figs["tv_off"]["ratio_175s"] <= 0.20
+    bad = {
+        n: (round(f["ratio_1s"], 3), round(f["ratio_175s"], 3))
+        for n, f in figs.items()
+        if n.startswith("closed_loop") and not (f["ratio_1s"] <= 0.35 and f["ratio_175s"] <= 0.20)
+    }
+    assert bad == {}, bad

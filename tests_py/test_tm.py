@@ -24,11 +24,22 @@ TM_OUT = ["TM.L2R.Front", "TM.L2R.Rear"] + [f"TM.Slip.{w}" for w in WHEELS] + [f
 
 
 def l2r_expected(swa_deg, v_kmh):
+    """Eq. 2 with the shipped normalization delta'/delta'max: the effective steering-wheel angle
+    over its range 11..70 deg (TV.Normalization = 1)."""
+    if abs(swa_deg) <= 11.0 or v_kmh <= 16.0:
+        return 0.5
+    eff = math.copysign(min(abs(swa_deg), 70.0) - 11.0, swa_deg)
+    return min(1.0, max(0.0, 0.5 - K * (eff / (70.0 - 11.0)) * ((min(v_kmh, VMAX) - 16.0) / VMAX)))
+
+
+def l2r_expected_road_wheel(swa_deg, v_kmh, k=5.5):
+    """Eq. 2 with the road-wheel reading (TV.Normalization = 0): SWA' / Steering_ratio over
+    Max_steering_angle."""
     if abs(swa_deg) <= 11.0 or v_kmh <= 16.0:
         return 0.5
     eff = math.copysign(min(abs(swa_deg), 70.0) - 11.0, swa_deg)
     delta = math.radians(eff) / RATIO
-    return min(1.0, max(0.0, 0.5 - K * (delta / DMAX) * ((min(v_kmh, VMAX) - 16.0) / VMAX)))
+    return min(1.0, max(0.0, 0.5 - k * (delta / DMAX) * ((min(v_kmh, VMAX) - 16.0) / VMAX)))
 
 
 def rolling(vx):
@@ -36,12 +47,21 @@ def rolling(vx):
     return {"Vehicle.vx": vx, **{f"PT.W{w}.rotv": vx / R for w in WHEELS}}
 
 
-def tv_run(slave, layout, swa_deg, v_kmh):
+def tv_run(slave, layout, swa_deg, v_kmh, extra=None):
     slave.init(layout, {"TV_active": True, "Driver.GasPedal": 0.5, "Driver.SteeringWheelAngle": math.radians(swa_deg),
-                        **rolling(v_kmh / 3.6)}, external=None)
+                        **rolling(v_kmh / 3.6), **(extra or {})}, external=None)
     _, y = run_steps(slave, 5, outputs=TM_OUT)
     slave.reset()
     return y[-1, 0], y[-1, 1]
+
+
+@pytest.mark.parametrize("swa", [15.0, 45.0, 70.0, -90.0])
+@pytest.mark.parametrize("v_kmh", [30.0, 100.0])
+def test_the_road_wheel_normalization_with_its_gain_gives_the_same_l2r(slave, swa, v_kmh):
+    """TV.Normalization 0 with TV_gain_params 5.5 (the earlier reading) = the shipped 1 with 0.3542."""
+    front, _ = tv_run(slave, "awd_2x2.toml", swa, v_kmh, {"TV.Normalization": 0, "TV_gain_params": 5.5})
+    assert front == pytest.approx(l2r_expected_road_wheel(swa, v_kmh), abs=1e-12)
+    assert front == pytest.approx(l2r_expected(swa, v_kmh), abs=1e-12)
 
 
 @pytest.mark.parametrize("swa", [0.0, 5.0, 11.0, -11.0, 15.0, 20.0, 45.0, 70.0, 90.0, -20.0, -45.0, -90.0])

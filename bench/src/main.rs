@@ -14,7 +14,7 @@
 //! be 0 and the run fails otherwise.
 //!
 //! Usage: `cargo run --release -p bench -- [--fmu PATH] [--steps N] [--warmup N] [--cpu K|none]
-//! [--fifo] [--out PATH] [--fmpy PATH] [--only LAYOUT.toml] [--step-ms 1|10]`; defaults: the packaged FMU, 10⁶ steps, 50 000 warm-up
+//! [--fifo] [--closed-loop] [--out PATH] [--fmpy PATH] [--only LAYOUT.toml] [--step-ms 1|10]`; defaults: the packaged FMU, 10⁶ steps, 50 000 warm-up
 //! steps, pinned to the last CPU, `out/bench.md`, fmpy fragment `out/bench_fmpy.md`.
 
 mod malloc_count;
@@ -294,6 +294,8 @@ impl Run {
 struct Vrs {
     params_file: u32,
     features: [u32; 3],
+    /// `TV_closed_loop`, set too when the bench runs with `--closed-loop`
+    closed_loop: Option<u32>,
     mode: u32,
     radius: u32,
     inputs: [u32; 8],
@@ -301,7 +303,7 @@ struct Vrs {
 }
 
 impl Vrs {
-    fn new(d: &Description) -> Result<Self, String> {
+    fn new(d: &Description, closed_loop: bool) -> Result<Self, String> {
         let mut inputs = [0; 8];
         for (v, n) in inputs.iter_mut().zip(INPUTS) {
             *v = d.vr(n, Ty::Real)?;
@@ -317,6 +319,7 @@ impl Vrs {
         Ok(Vrs {
             params_file: d.vr("ParamsFile", Ty::String)?,
             features,
+            closed_loop: if closed_loop { Some(d.vr("TV_closed_loop", Ty::Boolean)?) } else { None },
             mode: d.vr("Driver.DrivingMode", Ty::Integer)?,
             radius: d.vr("VehicleParams.WheelRadius", Ty::Real)?,
             inputs,
@@ -405,6 +408,9 @@ fn measure(
     unsafe {
         check("fmi2SetString(ParamsFile)", (fmu.set_string)(c, &vrs.params_file, 1, &layout_c.as_ptr()))?;
         check("fmi2SetBoolean(features)", (fmu.set_boolean)(c, vrs.features.as_ptr(), 3, [1, 1, 1].as_ptr()))?;
+        if let Some(vr) = vrs.closed_loop {
+            check("fmi2SetBoolean(TV_closed_loop)", (fmu.set_boolean)(c, &vr, 1, &1))?;
+        }
         check("fmi2SetInteger(DrivingMode)", (fmu.set_integer)(c, &vrs.mode, 1, &2))?;
         check("fmi2SetupExperiment", (fmu.setup)(c, 0, 0.0, 0.0, 0, 0.0))?;
         check("fmi2EnterInitializationMode", (fmu.enter_init)(c))?;
@@ -589,6 +595,8 @@ struct Args {
     /// only this layout / this step (ms), for profiling
     only: Option<String>,
     step_ms: Option<f64>,
+    /// also `TV_closed_loop` = true
+    closed_loop: bool,
 }
 
 fn args() -> Result<Args, String> {
@@ -604,6 +612,7 @@ fn args() -> Result<Args, String> {
         fmpy: root.join("out/bench_fmpy.md"),
         only: None,
         step_ms: None,
+        closed_loop: false,
     };
     let v: Vec<String> = std::env::args().skip(1).collect();
     let mut i = 0;
@@ -619,6 +628,11 @@ fn args() -> Result<Args, String> {
             "--out" => a.out = val()?.into(),
             "--fmpy" => a.fmpy = val()?.into(),
             "--only" => a.only = Some(val()?),
+            "--closed-loop" => {
+                a.closed_loop = true;
+                i += 1;
+                continue;
+            }
             "--step-ms" => a.step_ms = Some(val()?.parse().map_err(|e| format!("--step-ms: {e}"))?),
             "--fifo" => {
                 a.fifo = true;
@@ -646,7 +660,7 @@ fn run() -> Result<(), String> {
     zip::ZipArchive::new(file).and_then(|mut z| z.extract(&dir)).map_err(|e| format!("{}: {e}", a.fmu.display()))?;
     let xml = std::fs::read_to_string(dir.join("modelDescription.xml")).map_err(|e| e.to_string())?;
     let desc = Description::parse(&xml)?;
-    let vrs = Vrs::new(&desc)?;
+    let vrs = Vrs::new(&desc, a.closed_loop)?;
     let so = dir.join("binaries/linux64/EvPropulsion.so");
     let resources = CString::new(format!("file://{}", dir.join("resources").display())).map_err(|e| e.to_string())?;
     let t = Instant::now();
@@ -654,6 +668,9 @@ fn run() -> Result<(), String> {
     let dlopen_us = t.elapsed().as_secs_f64() * 1e6;
     header.push(format!("FMU: {} (GUID {}), dlopen {dlopen_us:.0} µs", a.fmu.display(), desc.guid));
     header.push(lock_memory().to_owned());
+    if a.closed_loop {
+        header.push("TV_closed_loop = true: closed-loop yaw-rate torque vectoring on every run".to_owned());
+    }
     let overhead = timer_overhead();
     header.push(format!("timer: std::time::Instant, {overhead} ns per reading pair (included in every figure)"));
     header.push(format!("{} warm-up steps before each timed run of {} steps", a.warmup, a.steps));

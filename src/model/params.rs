@@ -150,6 +150,7 @@ pub fn validate(vars: &Vars) -> Result<(), String> {
     p.slip.validate()?;
     p.arbitration.validate()?;
     p.ref_speed.validate()?;
+    p.yaw.validate()?;
     if p.vehicle.wheel_radius <= 0.0 {
         return Err(format!("VehicleParams.WheelRadius = {} must be > 0", p.vehicle.wheel_radius));
     }

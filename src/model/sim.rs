@@ -16,7 +16,8 @@ use super::torque::distribution::distribute;
 use super::torque::reference_speed::{reference_speeds, BodyMotion, Geometry, RefSpeedMode};
 use super::torque::slip_control::{SlipControl, SlipInputs};
 use super::torque::split::{degraded_split, regen_split_by_load, torque_split, AxleLoad, ForceRatios};
-use super::torque::vectoring::{torque_vectoring, VectoringScale};
+use super::torque::vectoring::{torque_vectoring, L2rRatios, VectoringScale};
+use super::torque::yaw_control::{apply_shift, fade, reference_yaw_rate, YawControl, YawPlant};
 use super::vars::Vars;
 
 /// The demand that the axles can deliver with the ratios `f2r` (which may sum to less than 1
@@ -86,6 +87,8 @@ pub struct Model {
     pub slip_control: SlipControl,
     /// arbitration smoothing state
     pub arbitration: Arbitration,
+    /// closed-loop yaw-moment controller state
+    pub yaw_control: YawControl,
 }
 
 impl Model {
@@ -107,6 +110,7 @@ impl Model {
             mode,
             slip_control: SlipControl::default(),
             arbitration: Arbitration::default(),
+            yaw_control: YawControl::default(),
         };
         m.refresh_outputs();
         Ok(m)
@@ -176,8 +180,34 @@ impl Model {
             max_steering_angle_rad: veh.max_steering_angle,
             max_speed_kmh: p.mcu.max_speed_kmh,
         };
-        let l2r = torque_vectoring(inp.steering_wheel_angle, inp.vx, n_motor[0], n_motor[1], &scale, &p.vectoring);
-        let distributed = distribute(demand, f2r, l2r.front, l2r.rear);
+        // open loop (eq. 2), or the closed loop's torque shift after distribution
+        let closed_loop = p.vectoring.tv_active && p.yaw.closed_loop;
+        let l2r = if closed_loop {
+            L2rRatios::EVEN
+        } else {
+            torque_vectoring(inp.steering_wheel_angle, inp.vx, n_motor[0], n_motor[1], &scale, &p.vectoring)
+        };
+        let mut distributed = distribute(demand, f2r, l2r.front, l2r.rear);
+        let delta = if veh.steering_ratio > 0.0 { inp.steering_wheel_angle / veh.steering_ratio } else { 0.0 };
+        let yaw_ref = reference_yaw_rate(inp.vx, delta, veh.wheelbase, &p.yaw);
+        let plant = YawPlant {
+            j_z: veh.j_z,
+            wheel_radius_m: veh.wheel_radius,
+            track_m: veh.track_width,
+            two_motors: [n_motor[0] == 2, n_motor[1] == 2],
+            avail_per_wheel: [(0.5 * front_prop, 0.5 * front_regen), (0.5 * rear_prop, 0.5 * rear_regen)],
+        };
+        let yaw = self.yaw_control.step(
+            closed_loop,
+            yaw_ref,
+            inp.yaw_rate,
+            fade(inp.vx, p.vectoring.speed_dead_band_kmh),
+            &distributed,
+            &plant,
+            &p.yaw,
+            ts,
+        );
+        apply_shift(&mut distributed, yaw.shift_nm);
         let geometry = Geometry {
             wheelbase_m: veh.wheelbase,
             mass_f2r: veh.mass_f2r,
@@ -219,6 +249,8 @@ impl Model {
         out.slip = sc.slip;
         out.slip_control = sc.torque_nm;
         out.slip_report = sc.slip_report;
+        out.yaw_rate_ref = yaw.yaw_rate_ref;
+        out.yaw_moment_request = yaw.moment_request;
         out.ref_speed = ref_speed;
         out.wheel_request = if inp.external_request { inp.torque_request } else { arbitrated };
         self.powertrain.control(p, &out.wheel_request, &inp.derate, inp.p_discharge, inp.p_charge);

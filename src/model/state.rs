@@ -15,7 +15,7 @@ use super::sim::Model;
 use super::vars::{VarType, Vars};
 
 /// Bumped whenever the layout changes; older states are rejected with a clear message.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 const MAGIC: &[u8; 4] = b"EVPS";
 
 /// Appends values to a byte buffer.
@@ -167,6 +167,10 @@ fn write_model(w: &mut Writer, m: &Model) {
     for y in m.arbitration.output() {
         w.f64(y);
     }
+    let (integral, prev_ref) = m.yaw_control.state();
+    w.f64(integral);
+    w.u8(prev_ref.is_some() as u8);
+    w.f64(prev_ref.unwrap_or(0.0));
 }
 
 fn read_model(r: &mut Reader, vars: Vars) -> Result<Model, String> {
@@ -206,6 +210,10 @@ fn read_model(r: &mut Reader, vars: Vars) -> Result<Model, String> {
         *v = r.f64()?;
     }
     m.arbitration.reset(y);
+    let integral = r.f64()?;
+    let has_prev = r.bool()?;
+    let prev_ref = r.f64()?;
+    m.yaw_control.set_state((integral, has_prev.then_some(prev_ref)));
     m.refresh_outputs();
     Ok(m)
 }
@@ -274,6 +282,8 @@ mod tests {
         let mut v = shipped("awd_2x2.toml").unwrap();
         v.params.slip.sc_active = true;
         v.params.vectoring.tv_active = true;
+        v.params.yaw.closed_loop = true;
+        v.inputs.yaw_rate = 0.05;
         v.inputs.gas_pedal = 0.7;
         v.inputs.vx = 8.0;
         v.inputs.wheel_speed = [8.0 / 0.344, 8.0 / 0.344, 12.0 / 0.344, 8.0 / 0.344];
@@ -293,6 +303,7 @@ mod tests {
         assert_eq!(r.header, b"hdr");
         let mut b = r.model.unwrap();
         assert!(a.slip_control.pids()[2].is_engaged(), "the saved state has a live slip controller");
+        assert!(a.yaw_control.state().0 != 0.0, "and a live yaw-moment integral");
         for _ in 0..500 {
             a.do_step(a.time(), 1e-3).unwrap();
             b.do_step(b.time(), 1e-3).unwrap();
@@ -316,11 +327,11 @@ mod tests {
         assert!(deserialize(b"EVPS garbage garbage").is_err());
         // a well-formed state of another version: clear message
         let mut v2 = bytes.clone();
-        v2[4] = 2;
+        v2[4] = 99;
         let body_len = v2.len() - 8;
         let sum = fnv1a(&v2[..body_len]);
         v2[body_len..].copy_from_slice(&sum.to_le_bytes());
         let e = deserialize(&v2).err().unwrap();
-        assert!(e.contains("format version 2"), "{e}");
+        assert!(e.contains("format version 99"), "{e}");
     }
 }

@@ -172,6 +172,7 @@ pub struct Params {
     pub slip: crate::model::torque::slip_control::SlipControlParams,
     pub arbitration: crate::model::torque::arbitration::ArbitrationParams,
     pub ref_speed: crate::model::torque::reference_speed::RefSpeedParams,
+    pub yaw: crate::model::torque::yaw_control::YawControlParams,
 }
 
 /// Inputs from the host.
@@ -241,6 +242,10 @@ pub struct Outputs {
     pub ref_speed: [f64; 4],
     /// FL FR RL RR: slip in the report's definition (omega R - v) / v
     pub slip_report: [f64; 4],
+    /// rad/s, reference yaw rate of the closed-loop torque vectoring
+    pub yaw_rate_ref: f64,
+    /// N m about z, + left
+    pub yaw_moment_request: f64,
 }
 
 /// The vehicle parameters in force: `VehicleParamsIn.*` when EXTERNAL_VEH_PARAMS_FLAG is set,

@@ -41,6 +41,7 @@ FMU_OUTPUTS = (
     + [f"TM.WheelRequest.{p}" for p in WHEELS]
     + [f"TM.RefSpeed.{p}" for p in WHEELS]
     + [f"TM.SlipReport.{p}" for p in WHEELS]
+    + ["TV.YawRateRef", "TV.YawMomentRequest"]  # closed-loop torque vectoring (newer FMUs)
 )
 # chassis quantities recorded every step
 CHASSIS_COLS = (
@@ -61,7 +62,10 @@ OPTIONAL_INPUTS = ["Vehicle.vy"]
 @dataclass
 class Result:
     """One run: `t` (s) and columns by name (`r["vx"]`, `r["PT.WRL.Trq_Drive"]`, ...), row i at t[i].
-    status: "ok", or why it ended early (spin-out, rolled backwards, NaN, FMU error)."""
+    status: "ok", or why it ended early (spin-out, rolled backwards, NaN, FMU error).
+    parameters: the value of every numeric FMU parameter in the run: its start value in the model
+    description, replaced by the chassis's vehicle parameters and the maneuver's [fmu] table (not
+    what the layout file sets)."""
 
     case: str
     run: str
@@ -72,6 +76,7 @@ class Result:
     status: str = "ok"
     wall_time: float = 0.0
     fmu_log: list = field(default_factory=list)
+    parameters: dict = field(default_factory=dict)
 
     def __getitem__(self, name):
         return self.data[:, self.cols[name]]
@@ -150,6 +155,14 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
         start.update(man.fmu)
         _set(s, var, start)
         s.exitInitializationMode()
+        parameters = {}
+        for nm, v in var.items():
+            if v.causality == "parameter" and v.type in ("Real", "Integer", "Boolean") and v.start is not None:
+                try:
+                    parameters[nm] = float(v.start) if v.type != "Boolean" else v.start in (True, "true", "1")
+                except (TypeError, ValueError):
+                    pass
+        parameters.update({k: v for k, v in start.items() if k in parameters})
 
         # direct ctypes calls with prebuilt arrays: fmpy's setReal/getReal build them per call
         in_names = FMU_INPUTS + [nm for nm in OPTIONAL_INPUTS if nm in var]
@@ -241,6 +254,7 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
         status=status,
         wall_time=time.perf_counter() - wall0,
         fmu_log=log,
+        parameters=parameters,
     )
 
 

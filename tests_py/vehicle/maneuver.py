@@ -24,6 +24,10 @@ A file (every key but `title`, `layout`, `duration` and `pedal` optional):
     [steering]                        # Driver.SteeringWheelAngle, degrees, + left; piecewise linear
     t = [0.0, 3.0, 8.0]
     deg = [0.0, 0.0, 90.0]
+    [[steering.sine]]                 # optional sines added on top, amplitude in degrees; a sine
+    t_start = 2.0; t_end = 3.929      # may hold its value for `dwell` s once its phase reaches
+    amplitude = 120.0; hz = 0.7       # `dwell_phase` (cycles, 0.75 = the second, negative peak):
+    dwell = 0.5; dwell_phase = 0.75   # the sine with dwell of FMVSS 126 / ISO 19365
 
     [brake]                           # chassis friction brakes (the FMU has none): requested
     t = [24.0, 24.2, 30.0]            # deceleration in m/s^2, piecewise linear, released while
@@ -43,6 +47,7 @@ A file (every key but `title`, `layout`, `duration` and `pedal` optional):
 
     [short]                           # merged over the file for the pytest suite's variant
     duration = 8.0
+    runs = ["with"]                   # optional: only these runs in the short variant
 """
 
 from __future__ import annotations
@@ -77,21 +82,36 @@ def _merge(base, over):
 
 
 class Profile:
-    """Piecewise-linear time profile (held outside its range) plus optional sines."""
+    """Piecewise-linear time profile (held outside its range) plus optional sines (dicts with
+    t_start, t_end, amplitude, hz and optionally dwell, dwell_phase; amplitude times `scale`)."""
 
-    def __init__(self, t, v, sines=(), lo=-math.inf, hi=math.inf):
+    def __init__(self, t, v, sines=(), lo=-math.inf, hi=math.inf, scale=1.0):
         self.t = np.asarray(t, float)
         self.v = np.asarray(v, float)
         if self.t.shape != self.v.shape or self.t.size == 0 or np.any(np.diff(self.t) < 0):
             raise ValueError("a profile needs equally long t and value lists, t non-decreasing")
-        self.sines = [(s["t_start"], s["t_end"], s["amplitude"], s["hz"]) for s in sines]
+        self.sines = []
+        for s in sines:
+            unknown = set(s) - {"t_start", "t_end", "amplitude", "hz", "dwell", "dwell_phase"}
+            if unknown:
+                raise ValueError(f"unknown sine keys {sorted(unknown)}")
+            dwell = float(s.get("dwell", 0.0))
+            phase = float(s.get("dwell_phase", 0.75))
+            if dwell < 0 or phase < 0:
+                raise ValueError("a sine's dwell and dwell_phase must be >= 0")
+            self.sines.append((s["t_start"], s["t_end"], s["amplitude"] * scale, s["hz"], dwell, phase))
         self.lo, self.hi = lo, hi
 
     def __call__(self, t):
         v = float(np.interp(t, self.t, self.v))
-        for t0, t1, amp, hz in self.sines:
+        for t0, t1, amp, hz, dwell, phase in self.sines:
             if t0 <= t < t1:
-                v += amp * math.sin(2 * math.pi * hz * (t - t0))
+                tau = t - t0
+                if dwell > 0.0:
+                    # the phase stops at dwell_phase for `dwell` s, then goes on
+                    t_dwell = phase / hz
+                    tau = tau if tau < t_dwell else max(t_dwell, tau - dwell)
+                v += amp * math.sin(2 * math.pi * hz * tau)
         return min(max(v, self.lo), self.hi)
 
     def sample(self, t):
@@ -146,9 +166,16 @@ def load_maneuver(path, short=False):
     if unknown:
         raise ValueError(f"{path.name}: unknown keys {sorted(unknown)}")
     base = {k: v for k, v in raw.items() if k not in ("runs", "short")}
-    if short and "short" in raw:
-        base = _merge(base, raw["short"])
     runs = raw.get("runs") or {"run": {}}
+    if short and "short" in raw:
+        over = dict(raw["short"])
+        only = over.pop("runs", None)  # the short variant's runs, by name (default: all)
+        if only is not None:
+            unknown = set(only) - set(runs)
+            if unknown:
+                raise ValueError(f"{path.name}: [short] runs {sorted(unknown)} are not runs of the file")
+            runs = {k: v for k, v in runs.items() if k in only}
+        base = _merge(base, over)
     out = {}
     for name, over in runs.items():
         d = _merge(base, over)
@@ -175,7 +202,7 @@ def _build(case, run, d):
         plot=d.get("plot", "split"),
         fmu=dict(d.get("fmu", {})),
         pedal=Profile(pedal["t"], pedal["u"], pedal.get("sine", ()), 0.0, 1.0),
-        steering=Profile(st["t"], np.radians(st["deg"])) if st else ZERO,
+        steering=Profile(st["t"], np.radians(st["deg"]), st.get("sine", ()), scale=math.pi / 180) if st else ZERO,
         brake=Profile(br["t"], br["decel"], lo=0.0) if br else ZERO,
         brake_release_below=float(br.get("release_below", 0.5)) if br else 0.0,
         road=Road(mu=road.get("mu", 1.0), patches=road.get("patches", []), grades=road.get("grades", [])),

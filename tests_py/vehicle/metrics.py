@@ -156,3 +156,227 @@ def worst_episode(rows):
     if not rows:
         return 0.0, 0.0
     return max(e["settle"] for e in rows), max(e["overshoot"] for e in rows)
+
+
+# ------------------------------------------------------------------- yaw rate (torque vectoring)
+
+G = 9.80665  # m/s^2, standard gravity (the FMU's g in TV.MuMax g / vx; the chassis uses 9.81)
+# used only where neither the run, the FMU's model description nor params/default.toml give them
+TV_FALLBACK = {"UndersteerGradient": 0.0, "MuMax": 1.0, "RefTimeConstant": 0.0}
+
+
+def run_parameter(r, name, fallback=None):
+    """A parameter of the run by FMI name: the maneuver's [fmu] table, else what the run recorded
+    from the FMU (Result.parameters: the model description's start value, or the chassis's vehicle
+    parameters the harness set), else params/default.toml, else `fallback`."""
+    if name in r.maneuver.fmu:
+        return r.maneuver.fmu[name]
+    params = getattr(r, "parameters", None) or {}
+    if name in params:
+        return params[name]
+    node = _DEFAULTS
+    for part in name.split("."):
+        if not isinstance(node, dict) or part not in node:
+            node = None
+            break
+        node = node[part]
+    if node is not None and not isinstance(node, dict):
+        return node
+    if fallback is None:
+        raise KeyError(name)
+    return fallback
+
+
+def tv_parameter(r, name):
+    """TV.<name> of the run (run_parameter, with TV_FALLBACK as the last resort). An FMU with the
+    closed loop (TV.YawRateRef) that lacks the parameter does not have what it sets: then the
+    fallback (no lag, ...), not params/default.toml, which may be ahead of the FMU."""
+    full = f"TV.{name}"
+    params = getattr(r, "parameters", None) or {}
+    if full not in r.maneuver.fmu and full not in params and "TV.YawRateRef" in r and params:
+        return float(TV_FALLBACK[name])
+    return float(run_parameter(r, full, TV_FALLBACK.get(name)))
+
+
+def yaw_rate_reference_formula(vx, swa, steering_ratio, wheelbase, k_us, mu_max):
+    """The closed-loop vectoring's reference yaw rate (rad/s, + left): vx delta / (L + K_us vx^2),
+    delta = SWA / steering ratio (road-wheel angle), limited to |r| <= mu_max g / |vx|; 0 at vx = 0."""
+    vx = np.asarray(vx, float)
+    delta = np.asarray(swa, float) / steering_ratio
+    r = vx * delta / (wheelbase + k_us * vx * vx)
+    lim = mu_max * G / np.maximum(np.abs(vx), 1e-9)
+    return np.clip(r, -lim, lim)
+
+
+def wheelbase_of(r):
+    return float(run_parameter(r, "VehicleParams.Wheelbase", _chassis_wheelbase(r)))
+
+
+def _chassis_wheelbase(r):
+    from .chassis import load_parameters
+
+    p = load_parameters(r.maneuver.parameter_set)
+    return p.a + p.b
+
+
+def is_closed_loop(r):
+    """Whether the run has the closed loop on (TV_active and TV_closed_loop)."""
+    on = [run_parameter(r, n, False) for n in ("TV_active", "TV_closed_loop")]
+    return all(v in (True, 1, 1.0, "true") for v in on)
+
+
+def yaw_rate_reference(r, source="auto", lag=None):
+    """Per sample the reference yaw rate of the run.
+
+    source "fmu": the FMU's TV.YawRateRef. "formula": yaw_rate_reference_formula with the run's
+    parameters (TV.UndersteerGradient, TV.MuMax, VehicleParams.Wheelbase, the steering ratio),
+    through the first-order lag TV.RefTimeConstant when `lag` (default: in a closed-loop run,
+    where the FMU reports the lagged reference its controller follows; with the loop off it
+    reports the steady-state one), discretized as the FMU does (backward Euler per 1 ms tick,
+    starting at the first tick's value, restarted below TV.SpeedDeadBand), and shifted by one
+    sample as the FMU's outputs are (the output at t_k+1 comes from the inputs at t_k). "auto"
+    (the figures): the FMU's output in a closed-loop run, else the lagged formula, i.e. the same
+    dynamic reference the closed loop would follow, so every run is measured against the same."""
+    if source == "fmu" or (source == "auto" and is_closed_loop(r) and "TV.YawRateRef" in r):
+        return r["TV.YawRateRef"]
+    if source == "auto":
+        lag = True
+    if lag is None:
+        lag = is_closed_loop(r)
+    ref = yaw_rate_reference_formula(
+        r["vx"], r["swa"], r.maneuver.steering_ratio, wheelbase_of(r),
+        tv_parameter(r, "UndersteerGradient"), tv_parameter(r, "MuMax"),
+    )  # fmt: skip
+    tau = tv_parameter(r, "RefTimeConstant") if lag else 0.0
+    if tau > 0.0:
+        a = r.maneuver.dt / (tau + r.maneuver.dt)
+        below = r["vx"] * 3.6 <= float(run_parameter(r, "TV.SpeedDeadBand", 16.0))
+        out = np.empty_like(ref)
+        y = None
+        for i, u in enumerate(ref):
+            y = None if below[i] else (u if y is None else y + a * (u - y))
+            out[i] = u if y is None else y
+        ref = out
+    return np.concatenate(([0.0], ref[:-1]))
+
+
+def steer_start(r):
+    """Time (s) at which the steering wheel first leaves 0."""
+    moving = np.abs(r["swa"]) > 1e-9
+    return float(r.t[np.argmax(moving)]) if moving.any() else float(r.t[-1])
+
+
+def yaw_rate_rms_error(r, skip=1.0, t_end=None, source="auto"):
+    """RMS of yaw rate - reference (rad/s, yaw_rate_reference(r, source)) from `skip` s after the
+    steering starts to t_end (default: the end of the run)."""
+    ref = yaw_rate_reference(r, source)
+    t0 = steer_start(r) + skip
+    k = (r.t >= t0) & (r.t <= (r.t[-1] if t_end is None else t_end))
+    return float(np.sqrt(np.mean((r["yaw_rate"][k] - ref[k]) ** 2)))
+
+
+def step_response(r, band=0.05, ss_window=0.5):
+    """Yaw-rate response to a steering step held to the end of the run: steady state (mean over the
+    last ss_window s), peak, overshoot = peak / steady - 1, t_peak and settling time (s from the
+    start of the step until the yaw rate stays within +/- band x steady), all in the direction of
+    the final steering angle."""
+    sign = np.sign(r["swa"][-1]) or 1.0
+    y = sign * r["yaw_rate"]
+    t0 = steer_start(r)
+    k = r.t >= t0
+    ss = float(np.mean(y[r.t >= r.t[-1] - ss_window]))
+    i_peak = int(np.argmax(np.where(k, y, -np.inf)))
+    out = np.flatnonzero(k & (np.abs(y - ss) > band * abs(ss)))
+    settle = float(r.t[out[-1]] + r.maneuver.dt - t0) if out.size else 0.0
+    return {
+        "steady": ss,
+        "peak": float(y[i_peak]),
+        "t_peak": float(r.t[i_peak] - t0),
+        "overshoot": float(y[i_peak] / ss - 1.0),
+        "settle": settle,
+    }
+
+
+def sine_with_dwell(r):
+    """FMVSS 126 figures of a sine-with-dwell run (the first [[steering.sine]] with a dwell):
+    beginning (bos) and completion of steer (cos = bos + 1/hz + dwell), the first yaw-rate peak
+    after the steering wheel changes sign (psi_peak, in the direction of the second steering peak),
+    the ratios yaw rate / psi_peak at cos + 1.0 s and cos + 1.75 s (S5.2.1 <= 0.35, S5.2.2 <= 0.20;
+    NaN when the run ended before) and the lateral displacement of the centre of gravity 1.07 s
+    after bos, along the first steering direction, from the path at bos (S5.3: >= 1.83 m)."""
+    sines = [s for s in r.maneuver.raw["steering"].get("sine", []) if s.get("dwell", 0.0) > 0.0]
+    s = sines[0]
+    bos, hz, dwell, amp = s["t_start"], s["hz"], s["dwell"], s["amplitude"]
+    cos_ = bos + 1.0 / hz + dwell
+    sign2 = -np.sign(amp)
+    y = sign2 * r["yaw_rate"]
+    k = (r.t >= bos + 0.5 / hz) & (r.t <= cos_)
+    peak = float(y[k].max()) if k.any() else float("nan")
+
+    def ratio(dt):
+        t = cos_ + dt
+        return float(r.at("yaw_rate", t) * sign2 / peak) if t <= r.t[-1] + 1e-9 else float("nan")
+
+    lat = float("nan")
+    if bos + 1.07 <= r.t[-1]:
+        psi0 = r.at("yaw", bos)
+        dx, dy = r.at("x", bos + 1.07) - r.at("x", bos), r.at("y", bos + 1.07) - r.at("y", bos)
+        lat = float(np.sign(amp) * (-np.sin(psi0) * dx + np.cos(psi0) * dy))
+    return {
+        "bos": bos,
+        "cos": cos_,
+        "psi_peak": peak,
+        "ratio_1s": ratio(1.0),
+        "ratio_175s": ratio(1.75),
+        "lateral_107": lat,
+    }
+
+
+def within_mu_limit(r, t_from=None):
+    """How close the run comes to the friction limit, from t_from (default: the start of the steer)
+    while vx > 1 m/s: (max |yaw rate| / (TV.MuMax g / vx), max |vx r| / (mu g)) with mu the lowest
+    road friction under the four wheels at each sample. Both at most about 1 in a controlled turn."""
+    t0 = steer_start(r) if t_from is None else t_from
+    vx, yr = r["vx"], r["yaw_rate"]
+    k = (r.t >= t0) & (vx > 1.0)
+    mu = np.min([r[f"mu.{p}"] for p in WHEELS], axis=0)
+    yaw = np.abs(yr[k]) / (tv_parameter(r, "MuMax") * G / vx[k])
+    ay = np.abs(vx[k] * yr[k]) / (mu[k] * G)
+    return float(yaw.max()), float(ay.max())
+
+
+def torque_difference(r, axle=None):
+    """Right minus left wheel drive torque (N m) per sample, of one axle ("F", "R") or summed."""
+    axles = (axle,) if axle else ("F", "R")
+    return sum(r[f"PT.W{a}R.Trq_Drive"] - r[f"PT.W{a}L.Trq_Drive"] for a in axles)
+
+
+def moment_torque_difference(r):
+    """The right-minus-left torque difference TV.YawMomentRequest asks: M 2 R / track (N m)."""
+    R = float(run_parameter(r, "VehicleParams.WheelRadius"))
+    track = float(run_parameter(r, "VehicleParams.TrackWidth"))
+    return r["TV.YawMomentRequest"] * 2.0 * R / track
+
+
+def max_sideslip(r):
+    """Largest |sideslip angle| atan(vy / vx) of the run (deg), while vx > 1 m/s."""
+    k = r["vx"] > 1.0
+    return float(np.degrees(np.abs(np.arctan2(r["vy"][k], r["vx"][k]))).max()) if k.any() else 0.0
+
+
+# Runs that end early by design: the feature under test is off, or (the closed-loop torque
+# vectoring, unfinished: README, Status and limits) known to spin. The tests assert the known
+# closed-loop spins as expected failures; `make demo` accepts all of these.
+EXPECTED_SPIN_OUT = {
+    ("5212a_split_awd2x2", "active_sc_off"),
+    ("x1_tight_turn_launch_awd2x2", "low_mu_sc_off"),
+    # beyond the limit without the closed loop (see the files)
+    ("x5_sine_dwell_awd2x2", "open_loop"),
+    ("x7_ramp_to_limit_awd2x2", "tv_off"),
+    ("x7_ramp_to_limit_awd2x2", "open_loop"),
+}
+CLOSED_LOOP_SPINS = {
+    ("x5_sine_dwell_awd2x2", "closed_loop_91deg"),
+    ("x5_sine_dwell_awd2x2", "closed_loop_270deg"),
+    ("x7_ramp_to_limit_awd2x2", "closed_loop"),
+}

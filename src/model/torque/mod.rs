@@ -7,3 +7,4 @@ pub mod reference_speed;
 pub mod slip_control;
 pub mod split;
 pub mod vectoring;
+pub mod yaw_control;

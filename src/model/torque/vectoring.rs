@@ -26,7 +26,15 @@
 //!   amount every time the driver crosses 11°, a jerk that the driver feels
 //!   and that excites the driveshafts. Saturating first keeps the report's
 //!   ±70° a steering-wheel angle (dead-zoning first would move it to ±81°).
-//! * **δ and δmax.** `δ` is the *road-wheel* angle, the effective
+//! * **Normalization (`TV.Normalization`).** Shipped: 1, `δ′/δ′max`, the
+//!   effective steering-wheel angle over its range `TV.SWA_Saturation −
+//!   TV.SWA_DeadBand` (59°), which runs from 0 to 1 whatever the vehicle's
+//!   steering ratio and lock, so `K` is the bias at full effective steering
+//!   and `MaxSpeed` and transfers between vehicles. The default `K` 0.3542
+//!   gives exactly the L2R of the earlier road-wheel normalization with 5.5
+//!   (the two differ by the constant factor δ′max/(`Steering_ratio`·δmax)).
+//!   0 keeps that reading, below.
+//! * **δ and δmax (`TV.Normalization` = 0).** `δ` is the *road-wheel* angle, the effective
 //!   steering-wheel angle divided by `Steering_ratio`, because
 //!   `Max_steering_angle` (`δmax`) is a road-wheel angle (the default is
 //!   the CommonRoad chassis' `steering.max`); dividing a steering-wheel angle
@@ -80,6 +88,9 @@ pub struct VectoringParams {
     pub swa_saturation_rad: f64,
     /// `TV.SpeedDeadBand` [km/h]: speed up to which there is no vectoring (report: 16 km/h).
     pub speed_dead_band_kmh: f64,
+    /// `TV.Normalization`: 1 = δ′/δ′max, the effective steering-wheel angle over its range
+    /// (saturation − dead band), in [0, 1]; 0 = the road-wheel angle over `Max_steering_angle`.
+    pub normalization: i32,
 }
 
 impl VectoringParams {
@@ -103,6 +114,9 @@ impl VectoringParams {
         let vdb = self.speed_dead_band_kmh;
         if !vdb.is_finite() || vdb < 0.0 {
             return Err(format!("TV.SpeedDeadBand must be ≥ 0 km/h, got {vdb}"));
+        }
+        if !(0..=1).contains(&self.normalization) {
+            return Err(format!("TV.Normalization must be 0 or 1, got {}", self.normalization));
         }
         Ok(())
     }
@@ -155,21 +169,28 @@ pub fn dead_zone(u: f64, half_width: f64) -> f64 {
 pub fn vectoring_bias(swa_rad: f64, vx_mps: f64, scale: &VectoringScale, params: &VectoringParams) -> f64 {
     let VectoringScale { steering_ratio, max_steering_angle_rad: delta_max, max_speed_kmh: v_max } = *scale;
     let usable = |x: f64| x.is_finite() && x > 0.0;
-    if !usable(steering_ratio) || !usable(delta_max) || !usable(v_max) {
+    let road_wheel = params.normalization == 0;
+    if !usable(v_max) || (road_wheel && (!usable(steering_ratio) || !usable(delta_max))) {
         return 0.0;
     }
     let swa = if swa_rad.is_nan() { 0.0 } else { swa_rad };
     // max/min rather than clamp: clamp panics on an (unvalidated) negative or NaN saturation.
     let sat = params.swa_saturation_rad.max(0.0);
     let swa_eff = dead_zone(swa.max(-sat).min(sat), params.swa_dead_band_rad);
-    let delta = swa_eff / steering_ratio; // road-wheel angle [rad]
+    let steer = if road_wheel {
+        // road-wheel angle [rad] over the largest road-wheel angle
+        swa_eff / steering_ratio / delta_max
+    } else {
+        // δ′/δ′max: the effective angle over its range, ±1 at the saturation
+        swa_eff / (sat - params.swa_dead_band_rad)
+    };
 
     let v_kmh = vx_mps * KMH_PER_MPS;
     let v_kmh = if v_kmh.is_nan() { 0.0 } else { v_kmh.min(v_max) };
     // One-sided dead zone 0..band; reversing (v < 0) stays in the band.
     let v_eff = (v_kmh - params.speed_dead_band_kmh).max(0.0);
 
-    let bias = params.tv_gain * (delta / delta_max) * (v_eff / v_max);
+    let bias = params.tv_gain * steer * (v_eff / v_max);
     if bias.is_finite() {
         bias.clamp(-L2R_EVEN, L2R_EVEN)
     } else {
@@ -369,13 +390,14 @@ mod tests {
         assert_eq!(axle_l2r(f64::NAN, 20.0, 2, &s, &p), 0.5);
         assert_eq!(axle_l2r(0.5, f64::NAN, 2, &s, &p), 0.5);
         assert_eq!(axle_l2r(f64::INFINITY, f64::INFINITY, 2, &s, &p), l2r_deg(70.0, 200.0));
-        for bad in [
-            VectoringScale { steering_ratio: 0.0, ..s },
-            VectoringScale { max_steering_angle_rad: 0.0, ..s },
-            VectoringScale { max_speed_kmh: -1.0, ..s },
-            VectoringScale { max_speed_kmh: f64::NAN, ..s },
-        ] {
+        for bad in [VectoringScale { max_speed_kmh: -1.0, ..s }, VectoringScale { max_speed_kmh: f64::NAN, ..s }] {
             assert_eq!(axle_l2r(0.8, 30.0, 2, &bad, &p), 0.5);
+        }
+        // the road-wheel reading needs a steering ratio and a δmax; δ′/δ′max needs neither
+        let road = VectoringParams { normalization: 0, tv_gain: 5.5, ..p.clone() };
+        for bad in [VectoringScale { steering_ratio: 0.0, ..s }, VectoringScale { max_steering_angle_rad: 0.0, ..s }] {
+            assert_eq!(axle_l2r(0.8, 30.0, 2, &bad, &road), 0.5);
+            assert!(axle_l2r(0.8, 30.0, 2, &bad, &p) < 0.5);
         }
         // Unvalidated negative saturation: no panic, no vectoring.
         let q = VectoringParams { swa_saturation_rad: -1.0, ..p };
@@ -411,5 +433,25 @@ mod tests {
         for v in [10.0, 16.0, 30.0, 60.0, 120.0] {
             println!("L2R(SWA=30°, {v} km/h) = {:.6}", l2r_deg(30.0, v));
         }
+    }
+
+    /// The shipped δ′/δ′max normalization with K = 0.3542 is the road-wheel reading with K = 5.5
+    /// (the factor δ′max/(Steering_ratio·δmax)), and δ′/δ′max runs from 0 to 1.
+    #[test]
+    fn the_normalizations_agree_with_their_gains() {
+        let p = report_params();
+        assert_eq!(p.normalization, 1);
+        let road = VectoringParams { normalization: 0, tv_gain: 5.5, ..p.clone() };
+        let s = default_scale();
+        for swa in [-90.0f64, -70.0, -30.0, -11.5, 0.0, 12.0, 30.0, 45.0, 70.0, 120.0] {
+            for v in [10.0, 20.0, 60.0, 100.0, 200.0, 250.0] {
+                let (a, b) =
+                    (axle_l2r(swa.to_radians(), kmh(v), 2, &s, &p), axle_l2r(swa.to_radians(), kmh(v), 2, &s, &road));
+                assert!((a - b).abs() < 1e-12, "{swa}° {v} km/h: {a} vs {b}");
+            }
+        }
+        // at full effective steering and MaxSpeed the bias is K itself
+        let bias = vectoring_bias(70f64.to_radians(), kmh(200.0), &s, &p);
+        assert!((bias - p.tv_gain * (200.0 - 16.0) / 200.0).abs() < 1e-15, "{bias}");
     }
 }
