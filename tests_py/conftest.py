@@ -200,8 +200,7 @@ def unzip_dir(fmu_path):
 
 @pytest.fixture(scope="session")
 def default_params():
-    with open(PARAMS_DIR / "default.toml", "rb") as f:
-        return tomllib.load(f)
+    return DEFAULTS
 
 
 @pytest.fixture

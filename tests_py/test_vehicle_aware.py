@@ -16,6 +16,7 @@ import math
 import numpy as np
 import pytest
 from conftest import DEFAULTS, WHEELS, run_steps
+from vehicle.metrics import G  # the FMU's standard gravity
 
 P = DEFAULTS
 VP = P["VehicleParams"]
@@ -25,7 +26,6 @@ T = VP["TrackWidth"]
 LF = L * (1 - VP["Mass_F2R"])
 LR = L * VP["Mass_F2R"]
 RATIO = P["Steering_ratio"]
-G = 9.81
 KMH = 3.6
 
 POS = {"FL": (LF, T / 2), "FR": (LF, -T / 2), "RL": (-LR, T / 2), "RR": (-LR, -T / 2)}

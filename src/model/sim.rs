@@ -15,23 +15,10 @@ use super::torque::arbitration::Arbitration;
 use super::torque::distribution::distribute;
 use super::torque::reference_speed::{reference_speeds, BodyMotion, Geometry, RefSpeedMode};
 use super::torque::slip_control::{SlipControl, SlipInputs};
-use super::torque::split::{degraded_split, regen_split_by_load, torque_split, AxleLoad, ForceRatios};
+use super::torque::split::{degraded_split, deliverable, regen_split_by_load, torque_split, AxleLoad};
 use super::torque::vectoring::{torque_vectoring, L2rRatios, VectoringScale};
 use super::torque::yaw_control::{apply_shift, fade, reference_yaw_rate, YawControl, YawPlant};
 use super::vars::Vars;
-
-/// The demand that the axles can deliver with the ratios `f2r` (which may sum to less than 1
-/// when an axle saturates): `demand` becomes that total, and the returned ratios are of it, so
-/// they sum to 1 again and `MCU.TorqueDemand` is what the powertrain delivers.
-fn deliverable(demand: &mut f64, f2r: ForceRatios) -> ForceRatios {
-    let (front, rear) = (f2r.front * *demand, f2r.rear * *demand);
-    let total = front + rear;
-    if total == 0.0 || !total.is_finite() {
-        return f2r;
-    }
-    *demand = total;
-    ForceRatios { front: front / total, rear: rear / total }
-}
 
 /// Why a step was refused.
 #[derive(Clone, Debug, PartialEq)]

@@ -161,6 +161,19 @@ pub fn regen_split_by_load(
     ForceRatios { front: front / d, rear: rear / d }
 }
 
+/// The demand that the axles can deliver with the ratios `f2r` (which may sum to less than 1
+/// when an axle saturates): `demand` becomes that total, and the returned ratios are of it, so
+/// they sum to 1 again and `MCU.TorqueDemand` is what the powertrain delivers.
+pub fn deliverable(demand: &mut f64, f2r: ForceRatios) -> ForceRatios {
+    let (front, rear) = (f2r.front * *demand, f2r.rear * *demand);
+    let total = front + rear;
+    if total == 0.0 || !total.is_finite() {
+        return f2r;
+    }
+    *demand = total;
+    ForceRatios { front: front / total, rear: rear / total }
+}
+
 /// Split in degraded mode (a motor derated by fault injection): the passive or active target,
 /// then whatever an axle cannot deliver (`avail_*`: its availability of the demand's sign) moves
 /// to the other axle as far as that one can take it. With healthy motors the report's split
@@ -361,5 +374,16 @@ mod tests {
         // beyond both: each at its limit
         let r = degraded_split(5000.0, target, 2000.0, 1720.0);
         assert!(((r.front * 5000.0) - 2000.0).abs() < 1e-9 && ((r.rear * 5000.0) - 1720.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn deliverable_makes_the_demand_what_the_axles_take_and_the_ratios_sum_to_1() {
+        let mut d = -1000.0;
+        let r = deliverable(&mut d, ForceRatios { front: 0.3, rear: 0.4 });
+        assert!((d + 700.0).abs() < 1e-9, "{d}");
+        assert!((r.front - 3.0 / 7.0).abs() < 1e-12 && (r.front + r.rear - 1.0).abs() < 1e-12, "{r:?}");
+        let mut zero = 0.0;
+        assert_eq!(deliverable(&mut zero, ForceRatios::NONE), ForceRatios::NONE);
+        assert_eq!(zero, 0.0);
     }
 }

@@ -31,8 +31,7 @@
 //! wheel drives and the other regenerates. The shift is added to the distributed torques, before
 //! slip control, which stays in charge of each wheel (traction and braking slip).
 
-/// Standard gravity [m/s²].
-const G: f64 = 9.80665;
+use super::split::G;
 
 /// Tunable closed-loop parameters.
 #[derive(Debug, Clone, Default, PartialEq)]
