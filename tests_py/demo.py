@@ -26,7 +26,6 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from vehicle import load_maneuver, maneuver_files, run_cases  # noqa: E402
 from vehicle.chassis import load_parameters  # noqa: E402
 from vehicle.metrics import (  # noqa: E402
-    CLOSED_LOOP_SPINS,
     EXPECTED_SPIN_OUT,
     band_excess,
     low_mu_wheels,
@@ -403,7 +402,7 @@ def main(argv=None):
     write_index(out, cases, table, wall)
     sim = sum(r.t[-1] for r in results.values())
     print(f"\n{len(results)} runs, {sim:.0f} s simulated in {wall:.0f} s wall; {len(cases)} PNG files and index.html in {out}/")
-    bad = [k for k, r in results.items() if r.status != "ok" and k not in EXPECTED_SPIN_OUT | CLOSED_LOOP_SPINS]
+    bad = [k for k, r in results.items() if r.status != "ok" and k not in EXPECTED_SPIN_OUT]
     if bad:
         sys.exit(f"unexpected early ends: {bad}")
 

@@ -599,21 +599,11 @@ def yaw_results():
 SPIN_SIDESLIP_DEG = 20.0  # a car whose sideslip passes this has spun, whether or not a wheel stopped
 
 
-CLOSED_LOOP_OPEN = pytest.mark.xfail(
-    strict=True,
-    reason="closed-loop torque vectoring is not finished (default off): at the limit its moment is made by braking "
-    "the loaded outer wheels once slip control cuts the unloaded inner ones, and the car spins in the sine with "
-    "dwell at 91 and 270 deg and in the ramp past the limit; on mu 0.3 it reaches 1.11 of the mu limit",
-)
-
-
-@CLOSED_LOOP_OPEN
 def test_no_crash_no_nan_in_the_yaw_rate_cases(yaw_results):
     assert len(yaw_results) >= 15
     _no_crash_no_nan(yaw_results)
 
 
-@CLOSED_LOOP_OPEN
 def test_closed_loop_never_spins_out(yaw_results):
     """Every closed-loop run ends at its duration (the chassis reports no spin-out) and its sideslip
     stays below 20 deg (TV off: at most 10 deg, in the sine with dwell at 180 deg)."""
@@ -658,7 +648,6 @@ def test_step_steer_closed_loop_overshoot_at_most_15_percent(yaw_results, case):
     assert fig["closed_loop"]["settle"] < 2.0, fig
 
 
-@CLOSED_LOOP_OPEN
 def test_low_mu_closed_loop_stays_within_the_mu_limit(yaw_results):
     """mu 0.3, TV.MuMax 0.3: from the steer-in on, |yaw rate| <= 1.05 TV.MuMax g / vx and
     |vx r| <= 1.05 mu g (TV off: 0.35 and 1.04 of its dry-road TV.MuMax limit and of mu g)."""
@@ -671,7 +660,6 @@ def test_low_mu_closed_loop_stays_within_the_mu_limit(yaw_results):
     assert figs["closed_loop_mu_default"][0] <= 1.05, figs
 
 
-@CLOSED_LOOP_OPEN
 def test_sine_with_dwell_fmvss126_yaw_rate_ratios(yaw_results):
     """FMVSS 126 S5.2: the yaw rate 1.0 s after the completion of steer at most 35 %, 1.75 s after at
     most 20 % of the first peak after the steering wheel changes sign. TV off meets them (ratio at

@@ -154,11 +154,13 @@ def test_reference_follows_its_parameters_and_is_computed_with_the_loop_off(slav
 @pytest.mark.parametrize("layout", ["awd_2x2.toml", "trimotor_1f2r.toml"])
 @pytest.mark.parametrize("pedal", [0.5, 0.15])  # 0.15 = PedalDeadBandLimit: zero demand
 @pytest.mark.parametrize("err", [0.05, -0.05])
-def test_torque_difference_has_the_sign_of_the_error_and_equals_the_moment(slave, layout, pedal, err):
+def test_torque_difference_has_the_sign_of_the_error_and_equals_the_moment(slave, make_slave, layout, pedal, err):
     """P only (no integral, no feed-forward): a constant moment p x error; after 20 smoothing time
-    constants the right-minus-left wheel requests add up to M 2 R / track, shared by the two-motor
-    axles (trimotor: the rear only), the total stays the demand; at zero demand one side drives
-    and the other regenerates."""
+    constants the right-minus-left wheel requests add up to M 2 R / track, the total stays the
+    demand; at zero demand one side drives and the other regenerates. The axles: a moment into
+    the turn (err > 0, understeer) on both two-motor axles; against the yaw rate (err < 0,
+    oversteer) on the front alone (TV.OversteerFrontOnly; shared with it off); trimotor: the rear
+    pair either way."""
     swa, v = 20.0, 80.0
     ref = ref_formula(swa, v)
     p = TV["YawRate_p"]
@@ -168,11 +170,18 @@ def test_torque_difference_has_the_sign_of_the_error_and_equals_the_moment(slave
     assert m == pytest.approx(p * err, rel=1e-6)
     front, rear = wheel_diff(y)
     assert front + rear == pytest.approx(m * 2 * R / TRACK, rel=1e-4)
-    assert math.copysign(1.0, rear) == math.copysign(1.0, err)
     if layout == "trimotor_1f2r.toml":
         assert front == 0.0
+        assert math.copysign(1.0, rear) == math.copysign(1.0, err)
+    elif err > 0:
+        assert front > 0.0 and rear == pytest.approx(front, rel=1e-9)
     else:
-        assert math.copysign(1.0, front) == math.copysign(1.0, err)
+        assert front < 0.0 and rear == 0.0
+        # switched off: shared by both axles
+        shared = make_slave()
+        y2 = run(shared, layout, {**vals, "TV.OversteerFrontOnly": False}, 2000)
+        f2, r2 = wheel_diff(y2)
+        assert f2 < 0.0 and r2 == pytest.approx(f2, rel=1e-9) and f2 + r2 == pytest.approx(front, rel=1e-4)
     req = [y[-1, C[f"TM.WheelRequest.{w}"]] for w in WHEELS]
     demand = y[-1, C["MCU.TorqueDemand"]]
     assert sum(req) == pytest.approx(demand, abs=1e-6 * max(1.0, abs(demand)))
@@ -182,9 +191,10 @@ def test_torque_difference_has_the_sign_of_the_error_and_equals_the_moment(slave
         assert demand == 0.0
         # the side the moment pushes forward drives, the other regenerates
         sign = math.copysign(1.0, err)
-        assert sign * y[-1, C["TM.WheelRequest.RR"]] > 10.0 and sign * y[-1, C["TM.WheelRequest.RL"]] < -10.0
-        if layout == "awd_2x2.toml":
-            assert sign * y[-1, C["TM.WheelRequest.FR"]] > 10.0 and sign * y[-1, C["TM.WheelRequest.FL"]] < -10.0
+        pairs = {"awd_2x2.toml": "FR" if err < 0 else "FR RR", "trimotor_1f2r.toml": "RR"}[layout]
+        for right in pairs.split():
+            left = right[0] + "L"
+            assert sign * y[-1, C[f"TM.WheelRequest.{right}"]] > 10.0 and sign * y[-1, C[f"TM.WheelRequest.{left}"]] < -10.0
 
 
 def test_feed_forward_is_jz_times_the_reference_rate(slave):

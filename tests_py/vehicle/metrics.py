@@ -364,9 +364,8 @@ def max_sideslip(r):
     return float(np.degrees(np.abs(np.arctan2(r["vy"][k], r["vx"][k]))).max()) if k.any() else 0.0
 
 
-# Runs that end early by design: the feature under test is off, or (the closed-loop torque
-# vectoring, unfinished: README, Status and limits) known to spin. The tests assert the known
-# closed-loop spins as expected failures; `make demo` accepts all of these.
+# Runs that end early by design: the feature under test is off (slip control, the closed-loop
+# torque vectoring), so the car spins; `make demo` accepts these.
 EXPECTED_SPIN_OUT = {
     ("5212a_split_awd2x2", "active_sc_off"),
     ("x1_tight_turn_launch_awd2x2", "low_mu_sc_off"),
@@ -374,9 +373,4 @@ EXPECTED_SPIN_OUT = {
     ("x5_sine_dwell_awd2x2", "open_loop"),
     ("x7_ramp_to_limit_awd2x2", "tv_off"),
     ("x7_ramp_to_limit_awd2x2", "open_loop"),
-}
-CLOSED_LOOP_SPINS = {
-    ("x5_sine_dwell_awd2x2", "closed_loop_91deg"),
-    ("x5_sine_dwell_awd2x2", "closed_loop_270deg"),
-    ("x7_ramp_to_limit_awd2x2", "closed_loop"),
 }
