@@ -57,7 +57,7 @@ test: setup fmu
 	$(PY) -m pytest tests_py -q
 	$(MAKE) --no-print-directory memcheck
 
-# Memory safety (issue 7): valgrind on a Rust host that loads the packaged FMU (tests/host.rs),
+# Memory safety: valgrind on a Rust host that loads the packaged FMU (tests/host.rs),
 # on the call-sequence fuzzer in process (300 sequences), and on an fmpy run of the FMU
 # (tests_py/memcheck_fmpy.py; the interpreter's own noise is suppressed by valgrind/python.supp,
 # which never matches a frame of the FMU). Fails on any error or definitely lost block.
@@ -80,7 +80,7 @@ demo: venv fmu
 maps: venv fmu
 	$(PY) tests_py/maps.py
 
-# Real-time benchmark (issue 6): the packaged FMU through fmpy (20 s maneuver), then the Rust host
+# Real-time benchmark: the packaged FMU through fmpy (20 s maneuver), then the Rust host
 # that dlopens it and steps it 10^6 times per layout and step size; table in out/bench.md.
 # BENCH_ARGS=--closed-loop also switches on the closed-loop torque vectoring.
 bench: venv fmu

@@ -1,5 +1,6 @@
 //! No heap allocation in the real-time path: a counting global allocator around a host loop of
-//! fmi2SetReal → fmi2DoStep → fmi2GetReal on the exported C functions (DESIGN §4).
+//! fmi2SetReal → fmi2DoStep → fmi2GetReal on the exported C functions (docs/ARCHITECTURE.md,
+//! "FMI rules").
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;

@@ -1,5 +1,5 @@
-//! Bad input values and parameters through the exported C functions (issue 7, part 2), as the
-//! error policy of src/fmi2/instance.rs documents it:
+//! Bad input values and parameters through the exported C functions, as the error policy of
+//! src/fmi2/instance.rs documents it:
 //!
 //! - NaN or ±Inf on any Real input: fmi2Error, one error message naming the variable, the
 //!   previous value kept (read back), also for the other values of the same call;
@@ -101,7 +101,7 @@ fn out_of_range_inputs_are_clamped_with_a_warning_logged_once() {
     let f = Fmu::new("clamp");
     f.init(Some("awd_2x2.toml"));
     f.messages();
-    // the issue's cases
+    // out-of-range values of each kind of Real input: pedal, wheel speeds, battery limits, speed
     let cases: [(&str, f64, f64); 7] = [
         ("Driver.GasPedal", 1.5, 1.0),
         ("Driver.GasPedal", -0.5, 0.0),

@@ -1,8 +1,8 @@
-//! Concurrency (issue 7, part 3): 8 instances with different layouts and input profiles, each in
-//! a closed loop with a small wheel model, give bit-identical outputs whether they run one after
-//! another, interleaved step by step in one thread, or in 8 threads at once (std::thread::scope,
-//! a barrier every few steps so they really overlap). Any state shared between instances (a
-//! static, a cache, the logger buffer) would show as a difference.
+//! Concurrency: 8 instances with different layouts and input profiles, each in a closed loop with
+//! a small wheel model, give bit-identical outputs whether they run one after another, interleaved
+//! step by step in one thread, or in 8 threads at once (std::thread::scope, a barrier every few
+//! steps so they really overlap). Any state shared between instances (a static, a cache, the
+//! logger buffer) would show as a difference.
 
 mod common;
 

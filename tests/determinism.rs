@@ -1,8 +1,8 @@
-//! Determinism (DESIGN §4, issue 6): the same host profile through the exported C functions gives
-//! bit-identical outputs, run after run and instance beside instance, for every layout with torque
-//! vectoring, slip control and the dynamic split on. The same loop also checks that stepping with
-//! every feature on allocates nothing (a thread-local counting allocator, so tests running on other
-//! threads do not disturb the count).
+//! Determinism (docs/ARCHITECTURE.md, "Numerics"): the same host profile through the exported C
+//! functions gives bit-identical outputs, run after run and instance beside instance, for every
+//! layout with torque vectoring, slip control and the dynamic split on. The same loop also checks
+//! that stepping with every feature on allocates nothing (a thread-local counting allocator, so
+//! tests running on other threads do not disturb the count).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;

@@ -1,4 +1,4 @@
-//! Call-sequence fuzzing of the exported FMI 2.0 C functions, in process (issue 7, part 1).
+//! Call-sequence fuzzing of the exported FMI 2.0 C functions, in process.
 //!
 //! proptest makes random sequences of FMI calls — every function of the API, illegal orders
 //! included, with NULL and valid-but-wrong arguments (unknown value references, `nvr` larger than

@@ -1,6 +1,6 @@
-"""fmpy run of the packaged FMU for `make memcheck` (issue 7, part 4): run under valgrind, it must
-report no memory error and no definitely lost block. Not a pytest module (no test_ prefix): the
-Makefile runs it as a script.
+"""fmpy run of the packaged FMU for `make memcheck` (its third part, after tests/host.rs and
+tests/fuzz_calls.rs): run under valgrind, it must report no memory error and no definitely lost
+block. Not a pytest module (no test_ prefix): the Makefile runs it as a script.
 
 What it does: two instances alive at once (one of them freed early), every layout, the internal
 chain and external requests, rejected calls (NaN input, out-of-range parameter, illegal order,

@@ -1,4 +1,4 @@
-"""Issue 5, item 2: the MiL co-simulation two ways, same answer.
+"""The model-in-the-loop (MiL) co-simulation two ways, (a) and (b), same answer.
 
 (a) tests_py/vehicle/cosim.py `run_maneuver`: EvPropulsion.fmu as an fmpy FMU2Slave and the
     CommonRoad chassis (vehicle.Chassis) in one Python loop at 1 ms.

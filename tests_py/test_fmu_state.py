@@ -1,4 +1,4 @@
-"""FMU state through fmpy (issue 7): get/set and serialize/deserialize give bit-identical
+"""FMU state through fmpy (fmi2GetFMUstate and serialization, src/model/state.rs): get/set and serialize/deserialize give bit-identical
 continuations, also in a fresh instance; garbage is rejected."""
 
 import numpy as np

@@ -1,5 +1,5 @@
 """The five shipped layouts with external torque requests against held wheel speeds
-(report 3.4 and 5.1; DESIGN.md section 3):
+(report 3.4 and 5.1; the layout files are params/*.toml):
 
 - torque only on the powered wheels; a one-motor axle (open differential) gives both wheels
   exactly the same torque, the mean of the axle's two requests;

@@ -1,4 +1,5 @@
-"""FMI life cycle and error handling (DESIGN.md section 5, src/fmi2/instance.rs):
+"""FMI life cycle and error handling (src/fmi2/mod.rs, src/fmi2/instance.rs; docs/ARCHITECTURE.md
+"FMI rules"):
 
 - instances can be made and freed repeatedly in one process, and do not share state;
 - fmi2Reset and a rerun give bit-identical results;
@@ -423,7 +424,7 @@ def test_regression_rejected_set_string_call_changes_nothing(slave, vr):
 
 def test_null_pointers_are_errors_not_crashes(slave, vr):
     """A NULL instance is refused without a crash (nothing to log to); NULL arrays with nvr > 0 are
-    logged errors; nvr = 0 with NULL arrays is fine (DESIGN 5)."""
+    logged errors; nvr = 0 with NULL arrays is fine (there is nothing to read or write)."""
     from fmpy.fmi2 import fmi2Real, fmi2ValueReference
 
     s = slave

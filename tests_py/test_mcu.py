@@ -1,4 +1,4 @@
-"""Main control unit and torque split through the packaged FMU (issue 3), with fmpy.
+"""Main control unit and torque split through the packaged FMU (report 3.2 and 3.3.1), with fmpy.
 
 The throttle-map invariants are checked on the FMU's own output `MCU.AccelRequest`; the
 pedal → wheel-torque chain on `TM.WheelRequest.*` and `PT.W*.Trq_Drive`.

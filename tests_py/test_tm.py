@@ -1,4 +1,4 @@
-"""Torque vectoring, slip control and arbitration through the packaged FMU (issue 4; report
+"""Torque vectoring, slip control and arbitration through the packaged FMU (report
 3.3.2-3.3.4 and figures 39-42), with fmpy.
 
 Expected values are written here from the report's equations, independently of the Rust code:

@@ -1,6 +1,7 @@
 """Static checks of the packaged FMU: the two FMI checkers (fmpy validate, fmutool -check), the
-modelDescription.xml against the design contract (DESIGN.md section 3) and against the one
-variable table (modelDescription/variables.toml) and default parameters (params/default.toml)."""
+modelDescription.xml against the interface hosts rely on (the names, units and display units of
+README.md "Variables") and against the one variable table (modelDescription/variables.toml) and
+default parameters (params/default.toml)."""
 
 import pathlib
 import re
@@ -90,7 +91,7 @@ def test_every_real_input_output_parameter_has_a_defined_unit(model_description)
 
 
 def test_display_units_of_the_contract(model_description):
-    """DESIGN 3: declare km/h, deg, kW display units."""
+    """km/h, deg and kW are declared as display units (for speeds, angles and powers)."""
     display = {d.name for u in model_description.unitDefinitions for d in u.displayUnits}
     assert {"km/h", "deg", "kW"} <= display
 
@@ -108,7 +109,7 @@ def test_model_structure_outputs_are_all_outputs(model_description):
 
 
 def test_contract_names_exist(variables):
-    """The interface names of DESIGN.md section 3 that the powertrain-only FMU already has."""
+    """The interface names hosts connect to (README.md "Variables"), with causality, type and unit."""
     want = {
         **{f"PT.W{p}.rotv": ("input", "Real", "rad/s") for p in WHEELS},
         "Battery.PowerLimitDischarge": ("input", "Real", "W"),
@@ -134,14 +135,15 @@ def test_contract_names_exist(variables):
         assert (v.causality, v.type) == (causality, ty), name
         if unit:
             assert v.unit == unit, name
-    # layout parameters are fixed (DESIGN 3)
+    # layout parameters are fixed: they shape the model, so they cannot change after initialization
     for name in ("PTparams.FrontAxle.N_motor", "PTparams.RearAxle.N_motor", "ParamsFile"):
         assert variables[name].variability == "fixed", name
     assert variables["ParamsFile"].start == "default.toml"
 
 
 def test_no_enumerations(model_description):
-    """libcosim has no FMI 2 Enumerations (DESIGN 6): the FMU must not use any."""
+    """libcosim has no FMI 2 Enumerations (hence `Driver.DrivingMode` is an Integer): the FMU must not
+    use any."""
     assert {v.type for v in model_description.modelVariables} <= {"Real", "Integer", "Boolean", "String"}
 
 
@@ -169,7 +171,7 @@ def test_description_matches_the_variable_table(variables):
 
 def test_parameter_start_values_are_params_default_toml(variables, default_params):
     """Every parameter's start value is the value in params/default.toml, and that file holds
-    every parameter (DESIGN 3: the ONE source of default values)."""
+    every parameter (it is the one source of default values)."""
     flat = dict(flatten(default_params))
     params = {n: v for n, v in variables.items() if v.causality == "parameter" and n != "ParamsFile"}
     assert set(flat) == set(params)

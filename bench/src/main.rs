@@ -1,4 +1,4 @@
-//! The real-time benchmark host (issue 6, `make bench`).
+//! The real-time benchmark host (`make bench`).
 //!
 //! Unzips the packaged `target/fmu/EvPropulsion.fmu`, dlopens `binaries/linux64/EvPropulsion.so`
 //! and drives it through the FMI 2.0 C ABI the way a real-time (HiL/DiL) host does: instantiate

@@ -2,7 +2,7 @@
 `commonroad-vehicle-models` 3.0.2, `vehiclemodels.vehicle_dynamics_mb`, TUM, BSD licence) driven
 by the four wheel drive torques of the FMU.
 
-What this wrapper adds to the third-party model, and why (DESIGN.md section 7):
+What this wrapper adds to the third-party model, and why:
 
 - **Right-hand side.** `mb_rhs` is `vehicle_dynamics_mb` transcribed line by line (same states,
   same Pacejka tyre formulas of `vehiclemodels.utils.tire_model`, the parameter set's numbers),
@@ -15,7 +15,8 @@ What this wrapper adds to the third-party model, and why (DESIGN.md section 7):
     * per-wheel friction (split-mu, mu patches): the longitudinal and lateral tyre force of wheel
       i (combined slip) are multiplied by `mu_i`, the road's friction under that wheel relative
       to the tyre as parameterized (mu = 1: the dry road of the parameter set; mu = 0.1: ice,
-      one tenth of the force at every slip - peak slip unchanged, as DESIGN 7 prescribes);
+      one tenth of the force at every slip - peak slip unchanged; the model itself has one friction
+      coefficient for all four wheels);
     * road gradient, aerodynamic drag and rolling resistance (the model has none): one
       longitudinal force on the vehicle, added to the derivative of vx:
           F = -m g sin(theta) - 0.5 rho c_d A vx |vx| - c_rr m g cos(theta) tanh(vx / 0.1 m/s)

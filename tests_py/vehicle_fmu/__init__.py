@@ -1,4 +1,4 @@
-"""Way (b) of the MiL co-simulation (issue 5, item 2b): the CommonRoad chassis of tests_py/vehicle/
+"""Way (b) of the MiL co-simulation (tests_py/test_cosim_fmu.py): the CommonRoad chassis of tests_py/vehicle/
 as a pythonfmu co-simulation FMU, connected to EvPropulsion.fmu in DNV/OSP libcosim (libcosimpy
 0.0.6), the connections in an SSP system structure file (SystemStructure.ssd, next to this file).
 

@@ -566,7 +566,9 @@ mod tests {
         }
     }
 
-    /// Checks every invariant the brief lists on one map; panics with context.
+    /// Checks the map's invariants on one map (grid nodes at every breakpoint, range, sign per
+    /// region, monotone in pedal, bounded jumps, full pedal 1, dead zone, full regeneration);
+    /// panics with context.
     fn check_map(params: &MapParams, mode: DrivingMode, map: &ThrottleMap, rng: &mut Rng) {
         let ctx = format!("{mode:?} {params:?}");
         let d = params.pedal_dead_band_limit;

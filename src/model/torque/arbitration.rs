@@ -23,13 +23,14 @@
 //!   zero when the demand changes sign): that is the smoothing the report
 //!   asks for, not a selection error.
 //! * **The slip controller's own lag.** On a wheel whose slip controller is
-//!   active, the filter runs with `Arbitration.TauSlipControl` (0.02 s)
-//!   instead of `Arbitration.Tau`. With the driver's 0.1 s in the
+//!   active, the filter runs with `Arbitration.TauSlipControl` (default 0 s:
+//!   no filter) instead of `Arbitration.Tau`. With the driver's 0.1 s in the
 //!   controller's loop a wheel entering ice at 800 N·m spins up to slip 0.35
 //!   before the cut arrives, and then needs about a second to spin down
 //!   against the reflected rotor inertia (J_EM·i² ≈ 4 kg·m², more than twice
-//!   the wheel's): issue 5 asks for the slip to be in the allowed band 0.5 s
-//!   after entering the patch. The switch is per wheel and continuous (the
+//!   the wheel's), while the split-μ maneuvers (report 5.2.3,
+//!   tests_py/test_maneuvers.py) want the slip in the allowed band 0.5 s after
+//!   the wheel enters the patch. The switch is per wheel and continuous (the
 //!   state is kept, only the gain changes), so engagement and release cause no
 //!   torque step; the driver's torque keeps the report's 0.1 s smoothing.
 //!   Setting both constants equal gives the report's single filter exactly

@@ -53,17 +53,9 @@
 //!   torque. Slip is output for every wheel regardless.
 //! * **Gains.** Units: `SC_p` N·m per unit slip, `SC_i` N·m/s, `SC_d`
 //!   N·m·s (output N·m at the wheel, input slip [-]). The defaults (3000,
-//!   200000, 120, with `Arbitration.TauSlipControl` 0 and `SC.EngageOnRate`)
-//!   were tuned at a 1 ms tick on the report's launch 5.2.1.2 (AWD 2×2 and
-//!   tri-motor, active split), the three split-μ maneuvers 5.2.3 and a
-//!   full-pedal launch in a 5 m turn on μ 0.3, CommonRoad chassis, with the
-//!   motor delay (10 ms) and the driveshaft in the loop: on the report's cases
-//!   the slip settles within ±0.03 of the band ≤ 0.17 s after engagement and
-//!   overshoots it by ≤ 0.070; 0.5 s into the 5.2.3 patches it is ≤ 0.005
-//!   above the band. All 27 points of `SC_p` 2500–3500 × `SC_i`
-//!   150000–250000 × `SC_d` 100–150 stay within 0.082 and 0.21 s
-//!   (docs/TUNING.md). The derivative is unfiltered, so with noisy wheel
-//!   speeds lower `SC_d`.
+//!   200000, 120, with `Arbitration.TauSlipControl` 0 and `SC.EngageOnRate`):
+//!   how they were tuned and what they give is in docs/TUNING.md. The
+//!   derivative is unfiltered, so with noisy wheel speeds lower `SC_d`.
 //! * **Engagement on the rate (`SC.EngageOnRate`).** The controller also
 //!   engages before the slip reaches the band when the P and D parts together
 //!   ask for a cut (`SC_p·e + SC_d·ds/dt > 0`, i.e. the slip predicted
@@ -73,10 +65,8 @@
 //!   report's engagement on the slip alone.
 //! * **Bumpless engagement.** At engagement the integral starts at
 //!   `T_req − T_applied` (the arbitration's output of the last tick), so
-//!   the controller takes over from the torque the wheel has. Starting from
-//!   the request instead (what the driver filter was still moving towards)
-//!   made the torque jump *up* at engagement, the first half-period of the
-//!   8 Hz limit cycle seen on 5.2.1.2.
+//!   the controller takes over from the torque the wheel has and the torque
+//!   does not jump at engagement (why it matters: docs/TUNING.md).
 //! * **Braking slip (`SC_regen_active`).** In regeneration the same PID acts
 //!   on the braking slip's magnitude against `SC.RegenSlipThreshold` and
 //!   takes regenerative torque away (output in `[T_req, 0]`); a change of
@@ -603,8 +593,9 @@ mod tests {
         assert!(dev < 0.002, "mean {mean}, deviation {dev}");
         assert!(peak < 0.5, "{peak}");
         assert!(max_cmd <= ICE.request_nm + 1e-9, "{max_cmd}");
-        // Issue 5: at most 0.01 above the allowed slip from 0.5 s after entering the
-        // patch, and settled within 0.01 after 2 s.
+        // The criterion of the split-μ maneuvers (report 5.2.3, tests_py/test_maneuvers.py): at
+        // most 0.01 above the allowed slip from 0.5 s after entering the patch; and settled
+        // within 0.01 after 2 s.
         assert!(trace[500..].iter().all(|s| s - allowed < 0.01));
         assert!(trace[2000..].iter().all(|s| (s - allowed).abs() < 0.01));
 

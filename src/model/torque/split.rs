@@ -334,7 +334,7 @@ mod tests {
         let v = cr2();
         // static: the rear axle carries 1 − Mass_F2R = 44.8 %
         assert!((rear_load_share(-1e-9, &v) - 0.448332).abs() < 1e-6);
-        // 0.3 g: 0.448 − 0.3 · 0.614 / 2.579 = 0.377 (the 38 %)
+        // 0.3 g: 0.448 − 0.3 · 0.614 / 2.579 = 0.377 (the 38 % of README.md, "Model notes", Split)
         let t = -0.3 * G * v.mass_kg * v.wheel_radius_m;
         let share = rear_load_share(t, &v);
         assert!((share - (0.448332 - 0.3 * v.h_cog_m / v.wheelbase_m)).abs() < 1e-6, "{share}");
@@ -367,7 +367,8 @@ mod tests {
     #[test]
     fn passive_overflow_delivers_the_demand_until_both_axles_saturate() {
         let target = ForceRatios { front: 0.4, rear: 0.6 };
-        // the case: 3440 N·m, the rear axle limited to 1720 N·m, the front to 2000
+        // AWD 1×1 at full pedal and 72 km/h (README.md, "Model notes", passive overflow): 3440 N·m,
+        // the rear axle limited to 1720 N·m, the front to 2000
         let r = degraded_split(3440.0, target, 2000.0, 1720.0);
         assert!(((r.front + r.rear) * 3440.0 - 3440.0).abs() < 1e-9, "{r:?}");
         assert!((r.rear * 3440.0 - 1720.0).abs() < 1e-9);
