@@ -52,6 +52,7 @@ test-py: venv fmu
 
 test: setup fmu
 	cargo fmt --all -- --check
+	$(PY) -m ruff check .
 	cargo clippy --workspace --all-targets -- -D warnings
 	cargo test --workspace --all-targets
 	$(PY) -m pytest tests_py -q

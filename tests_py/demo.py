@@ -20,12 +20,12 @@ import matplotlib
 import numpy as np
 
 matplotlib.use("Agg")  # before pyplot: no display needed
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from vehicle import load_maneuver, maneuver_files, run_cases  # noqa: E402
-from vehicle.chassis import load_parameters  # noqa: E402
-from vehicle.metrics import (  # noqa: E402
+from vehicle import load_maneuver, maneuver_files, run_cases
+from vehicle.chassis import load_parameters
+from vehicle.metrics import (
     CLOSED_LOOP_SPINS,
     EXPECTED_SPIN_OUT,
     band_excess,
@@ -197,7 +197,11 @@ def yaw_metrics(kind, add):
         add("settling time to +/-5 % from the step [s]", lambda r: step_response(r)["settle"], "{:.3f}")
         add("steady yaw rate [deg/s]", lambda r: np.degrees(step_response(r)["steady"]), "{:.2f}")
     elif kind == "yaw_sdw":
-        add("first yaw-rate peak after the sign change [deg/s]", lambda r: np.degrees(sine_with_dwell(r)["psi_peak"]), "{:.1f}")
+        add(
+            "first yaw-rate peak after the sign change [deg/s]",
+            lambda r: np.degrees(sine_with_dwell(r)["psi_peak"]),
+            "{:.1f}",
+        )
         add("yaw rate at COS + 1.0 s / peak (FMVSS <= 0.35)", lambda r: sine_with_dwell(r)["ratio_1s"], "{:.3f}")
         add("yaw rate at COS + 1.75 s / peak (FMVSS <= 0.20)", lambda r: sine_with_dwell(r)["ratio_175s"], "{:.3f}")
         add("lateral displacement at BOS + 1.07 s [m] (>= 1.83)", lambda r: sine_with_dwell(r)["lateral_107"], "{:.2f}")
@@ -247,7 +251,9 @@ def plot_case(case, runs, path):
         "turn": ["slips", "sc", "torques", "speeds"],
         "regen": ["slips", "torques", "speeds", "sc"],
     }.get(kind) or ["yawref", "swa", "dtrq", "torques", "slips"]  # yaw_*: closed-loop vectoring
-    fig, axes = plt.subplots(len(rows), len(names), figsize=(6.2 * len(names), 2.3 * len(rows)), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(
+        len(rows), len(names), figsize=(6.2 * len(names), 2.3 * len(rows)), sharex=True, squeeze=False
+    )
     for j, n in enumerate(names):
         r = runs[n]
         for i, what in enumerate(rows):
@@ -328,11 +334,11 @@ def plot_case(case, runs, path):
 def print_table(rows):
     head = ("case", "metric", "run A", "run B", "report")
     widths = [max(len(h), *(len(str(r[i])) for r in rows)) for i, h in enumerate(head)]
-    line = "  ".join(h.ljust(w) for h, w in zip(head, widths))
+    line = "  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True))
     print(line)
     print("-" * len(line))
     for r in rows:
-        print("  ".join(str(c).ljust(w) for c, w in zip(r, widths)))
+        print("  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)))
 
 
 def write_index(out, cases, table, wall):
@@ -402,7 +408,10 @@ def main(argv=None):
     print_table(table)
     write_index(out, cases, table, wall)
     sim = sum(r.t[-1] for r in results.values())
-    print(f"\n{len(results)} runs, {sim:.0f} s simulated in {wall:.0f} s wall; {len(cases)} PNG files and index.html in {out}/")
+    print(
+        f"\n{len(results)} runs, {sim:.0f} s simulated in {wall:.0f} s wall; "
+        f"{len(cases)} PNG files and index.html in {out}/"
+    )
     bad = [k for k, r in results.items() if r.status != "ok" and k not in EXPECTED_SPIN_OUT | CLOSED_LOOP_SPINS]
     if bad:
         sys.exit(f"unexpected early ends: {bad}")

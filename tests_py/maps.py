@@ -16,14 +16,13 @@ import csv
 import os
 import sys
 
+import matplotlib
 import numpy as np
 
-import matplotlib
-
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from fmpy import extract, read_model_description  # noqa: E402
-from fmpy.fmi2 import FMU2Slave  # noqa: E402
+import matplotlib.pyplot as plt
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
 
 MODES = {1: "eco", 2: "sport", 3: "custom"}
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -126,7 +125,7 @@ def main(argv=None):
     print(f"{'mode':8s}" + "".join(f"{f'p={p:.1f}':>9s}" for p in (0.0, 0.1, 0.3, 0.5, 0.8, 1.0)) + "   at 30 km/h")
     j = int(np.argmin(np.abs(speeds - 30.0)))
     for mode, name in MODES.items():
-        row = [tables[mode][int(round(p * 100)), j] for p in (0.0, 0.1, 0.3, 0.5, 0.8, 1.0)]
+        row = [tables[mode][round(p * 100), j] for p in (0.0, 0.1, 0.3, 0.5, 0.8, 1.0)]
         print(f"{name:8s}" + "".join(f"{x:9.4f}" for x in row))
     for f in files:
         print("wrote", os.path.relpath(f, ROOT))

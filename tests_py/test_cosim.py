@@ -63,7 +63,7 @@ def run_libcosim(fmu_path, vr, layout, n=N):
     assert idx >= 0
     assert ex.string_initial_value(idx, vr["ParamsFile"], layout)
     assert ex.boolean_initial_value(idx, vr["TorqueRequest.External"], True)
-    for name, value in zip(INPUTS, inputs(0)):
+    for name, value in zip(INPUTS, inputs(0), strict=True):
         assert ex.real_initial_value(idx, vr[name], value)
     observer = CosimObserver.create_last_value()
     ex.add_observer(observer=observer)
@@ -85,8 +85,8 @@ def run_libcosim(fmu_path, vr, layout, n=N):
 def run_fmpy(model_description, unzip_dir, layout):
     s = FMU2LoggedSlave(model_description, unzip_dir, "fmpy")
     try:
-        s.init(layout, dict(zip(INPUTS, inputs(0))))
-        _, y = run_steps(s, N, H, lambda k: dict(zip(INPUTS, inputs(k))))
+        s.init(layout, dict(zip(INPUTS, inputs(0), strict=True)))
+        _, y = run_steps(s, N, H, lambda k: dict(zip(INPUTS, inputs(k), strict=True)))
         assert s.errors() == [], s.log_text()
         return y[1:]
     finally:

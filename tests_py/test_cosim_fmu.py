@@ -28,15 +28,15 @@ an ulp at some steps.
    differs from (a) by the coupling and nothing else (no lost start value, sign or unit).
 2. (a) vs (b), tolerance derived from that delay: delaying the torque by h shifts the car's
    response by about one step, so the speed differs by about h |ax| (checked: vx_b(t_k) is 4 to 10
-   times closer to vx_a(t_k-1) than to vx_a(t_k)); measured 0.97 and 1.06 h max|ax|; asserted |vx_b - vx_a| <= 1.5 h max|ax| (margin
-   for the closed loops) and <= 0.5 % of the top speed (measured 0.043 % and 0.019 %). The wheel torques differ by what the
-   delay changes in the loops that feed back wheel speed (driveshaft damping, slip control on the
-   slipping wheels): measured up to 4.6 % of the run's peak torque (front wheels of the AWD 1x1
-   ramp, slip-controlled at up to 18 % slip, where the controller engages and releases within
-   the first 0.3 s; the faster the loop, the more one step of delay changes it: 1.4 % with the
-   report's single 0.1 s filter in the loop instead of Arbitration.TauSlipControl = 0.02 s),
-   asserted 6 % of the peak; in the cornering case the yaw
-   rate within 1 % of its peak (measured 0.04 %).
+   times closer to vx_a(t_k-1) than to vx_a(t_k)); measured 0.97 and 1.06 h max|ax|; asserted
+   |vx_b - vx_a| <= 1.5 h max|ax| (margin for the closed loops) and <= 0.5 % of the top speed
+   (measured 0.043 % and 0.019 %). The wheel torques differ by what the delay changes in the loops
+   that feed back wheel speed (driveshaft damping, slip control on the slipping wheels): measured
+   up to 4.6 % of the run's peak torque (front wheels of the AWD 1x1 ramp, slip-controlled at up
+   to 18 % slip, where the controller engages and releases within the first 0.3 s; the faster the
+   loop, the more one step of delay changes it: 1.4 % with the report's single 0.1 s filter in the
+   loop instead of Arbitration.TauSlipControl = 0.02 s), asserted 6 % of the peak; in the
+   cornering case the yaw rate within 1 % of its peak (measured 0.04 %).
 """
 
 import dataclasses
@@ -165,7 +165,7 @@ def runs(request, chassis_fmu, fmu_path, evp):
 
 def test_b_is_a_with_jacobi_coupling_bit_for_bit(runs):
     """(b) = (a)'s loop with the chassis one torque step behind and libcosim's step sizes."""
-    man, a, b, j = runs
+    _man, _a, b, j = runs
     common = [c for c in b.cols if c in j.cols]
     fmu_cols = [c for c in common if c in cosim_a.FMU_OUTPUTS]
     assert len(fmu_cols) >= 20 and "vx" in common and "PT.WRR.Trq_Drive" in common
@@ -182,7 +182,7 @@ def test_b_chassis_gets_the_torques_one_step_late(runs):
     """The delay itself, seen in (b): the torque the chassis integrated over [t_k, t_k+1] is the
     FMU's output at t_k (at the first step: the FMU's output after initialization, 0 - the same
     as (a)'s row 0)."""
-    man, a, b, _ = runs
+    _man, a, b, _ = runs
     for p in WHEELS:
         applied, out = b[f"trq_applied.{p}"], b[f"PT.W{p}.Trq_Drive"]
         assert applied[1] == 0.0 == a[f"PT.W{p}.Trq_Drive"][0]

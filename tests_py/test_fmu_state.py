@@ -1,5 +1,6 @@
-"""FMU state through fmpy (fmi2GetFMUstate and serialization, src/model/state.rs): get/set and serialize/deserialize give bit-identical
-continuations, also in a fresh instance; garbage is rejected."""
+"""FMU state through fmpy (fmi2GetFMUstate and serialization, src/model/state.rs): get/set and
+serialize/deserialize give bit-identical continuations, also in a fresh instance; garbage is
+rejected."""
 
 import numpy as np
 import pytest
@@ -15,7 +16,11 @@ START = {"TV_active": True, "SC_active": True, "Driver.GasPedal": 0.8}
 def profile(k):
     t = k * 1e-3
     vx = 3.0 + 3.0 * t
-    u = {"Vehicle.vx": vx, "Driver.SteeringWheelAngle": 0.6 * np.sin(t), **{f"PT.W{w}.rotv": vx / 0.344 for w in WHEELS}}
+    u = {
+        "Vehicle.vx": vx,
+        "Driver.SteeringWheelAngle": 0.6 * np.sin(t),
+        **{f"PT.W{w}.rotv": vx / 0.344 for w in WHEELS},
+    }
     u["PT.WRL.rotv"] *= 1.25 if t > 0.4 else 1.0
     return u
 

@@ -45,8 +45,8 @@ def axle_of(wheel):
 def simulate(md, unzip_dir, layout, requests, speeds, n=int(T_END / H), inputs=None):
     s = FMU2LoggedSlave(md, unzip_dir, f"layout_{layout}")
     try:
-        start = {f"TorqueRequest.{p}": r for p, r in zip(WHEELS, requests)}
-        start |= {f"PT.W{p}.rotv": w for p, w in zip(WHEELS, speeds)}
+        start = {f"TorqueRequest.{p}": r for p, r in zip(WHEELS, requests, strict=True)}
+        start |= {f"PT.W{p}.rotv": w for p, w in zip(WHEELS, speeds, strict=True)}
         s.init(layout, start)
         t, y = run_steps(s, n, H, inputs)
         assert s.errors() == [], s.log_text()
@@ -205,11 +205,11 @@ def test_unequal_requests_and_speeds(layout, model_description, unzip_dir, param
             assert np.array_equal(y[:, C[f"PT.W{names[0]}.Trq_Drive"]], y[:, C[f"PT.W{names[1]}.Trq_Drive"]])
         else:
             want = [UNEQUAL_REQ[i] for i in pair]
-            for i, p in zip(pair, names):
+            for i, p in zip(pair, names, strict=True):
                 assert last[C[f"PT.Motor.{p}.rotv"]] == pytest.approx(ratio * UNEQUAL_SPEED[i], rel=1e-3)
         got = [last[C[f"PT.W{p}.Trq_Drive"]] for p in names]
         assert got == pytest.approx(want, rel=0.005, abs=1e-9), (layout, names)
-        expect_power += sum(w * UNEQUAL_SPEED[i] for w, i in zip(want, pair))
+        expect_power += sum(w * UNEQUAL_SPEED[i] for w, i in zip(want, pair, strict=True))
     assert last[C["Battery.Power"]] == pytest.approx(expect_power, rel=0.005)
     assert last[C["PT.Trq_Supp2Bdy1.y"]] == pytest.approx(
         -sum(last[C[f"PT.W{p}.Trq_Drive"]] for p in WHEELS), rel=0.001

@@ -633,7 +633,9 @@ def test_user_params_file_by_absolute_path(slave, tmp_path):
     """A user's own file: rear-wheel drive with a 20 N m motor -> 90 N m per wheel at ratio 9."""
     f = tmp_path / "my car.toml"  # a space in the path
     f.write_text(
-        "[PTparams.FrontAxle]\nN_motor = 0\n[PTparams.RearAxle]\nN_motor = 1\n[PTparams.RearAxle.Motor]\nT_max_EM = 20\n"
+        "[PTparams.FrontAxle]\nN_motor = 0\n"
+        "[PTparams.RearAxle]\nN_motor = 1\n"
+        "[PTparams.RearAxle.Motor]\nT_max_EM = 20\n"
     )
     s = slave
     s.setString([s.vr["ParamsFile"]], [str(f)])

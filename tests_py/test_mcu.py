@@ -92,7 +92,7 @@ def test_pedal_to_wheel_torques(layout, front):
         t += 1e-3
     names = ["MCU.TorqueDemand", "TM.F2R.Front", "TM.F2R.Rear"] + [f"TM.WheelRequest.{w}" for w in WHEELS] \
         + [f"PT.W{w}.Trq_Drive" for w in WHEELS]
-    vals = dict(zip(names, fmu.getReal([vr[n] for n in names])))
+    vals = dict(zip(names, fmu.getReal([vr[n] for n in names]), strict=True))
     fmu.terminate()
     fmu.freeInstance()
     d = vals["MCU.TorqueDemand"]
@@ -100,7 +100,7 @@ def test_pedal_to_wheel_torques(layout, front):
     assert vals["TM.F2R.Front"] == front
     assert vals["TM.F2R.Front"] + vals["TM.F2R.Rear"] == 1.0
     want = [front * d / 2] * 2 + [(1 - front) * d / 2] * 2
-    for w, x in zip(WHEELS, want):
+    for w, x in zip(WHEELS, want, strict=True):
         assert vals[f"TM.WheelRequest.{w}"] == pytest.approx(x, rel=1e-12, abs=1e-9)
         assert vals[f"PT.W{w}.Trq_Drive"] == pytest.approx(x, rel=0.01, abs=1e-6)
 

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+
 from conftest import DEFAULTS, WHEELS, run_steps
 
 P = DEFAULTS
@@ -106,7 +107,7 @@ def test_vectoring_shifts_the_wheel_torques_by_eq2(slave):
                                 "Driver.SteeringWheelAngle": math.radians(60.0), **rolling(100 / 3.6)}, external=None)
     _, y = run_steps(slave, 2000, outputs=TM_OUT)
     l2r = y[-1, 0]
-    req = dict(zip(TM_OUT, y[-1]))
+    req = dict(zip(TM_OUT, y[-1], strict=True))
     front_total = req["TM.WheelRequest.FL"] + req["TM.WheelRequest.FR"]
     assert req["TM.WheelRequest.FL"] == pytest.approx(l2r * front_total, rel=1e-9)
     assert req["TM.WheelRequest.FR"] > req["TM.WheelRequest.FL"] > 0.0
@@ -170,7 +171,9 @@ def test_arbitration_smoothing_time_constant(slave):
     slave.init("awd_2x2.toml", {"Driver.GasPedal": 0.0, **rolling(1.0)}, external=None)
     _, y0 = run_steps(slave, 50, outputs=TM_OUT)
     assert np.all(y0[:, TM_OUT.index("TM.WheelRequest.RL")] == 0.0)
-    _, y = run_steps(slave, 1000, outputs=TM_OUT, t0=0.05, inputs=lambda k: {"Driver.GasPedal": 0.5} if k == 0 else None)
+    _, y = run_steps(
+        slave, 1000, outputs=TM_OUT, t0=0.05, inputs=lambda k: {"Driver.GasPedal": 0.5} if k == 0 else None
+    )
     req = y[:, TM_OUT.index("TM.WheelRequest.RL")]
     target = req[-1]
     assert target > 100.0

@@ -21,7 +21,7 @@ BIN = pathlib.Path(sys.executable).parent
 def fmpy_validate(fmu):
     exe = shutil.which("fmpy", path=str(BIN))
     cmd = [exe] if exe else [sys.executable, "-m", "fmpy"]
-    return subprocess.run(cmd + ["validate", str(fmu)], check=False, capture_output=True, text=True, timeout=120)
+    return subprocess.run([*cmd, "validate", str(fmu)], check=False, capture_output=True, text=True, timeout=120)
 
 
 def fmutool_check(fmu):

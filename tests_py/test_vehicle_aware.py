@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 import pytest
+
 from conftest import DEFAULTS, WHEELS, run_steps
 from vehicle.metrics import G  # the FMU's standard gravity
 

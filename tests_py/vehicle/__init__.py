@@ -6,20 +6,20 @@ of `tests_py/maneuvers/` (`maneuver`).
 """
 
 from .chassis import Chassis, ChassisState, Road, SpinOut, fmu_vehicle_params
-from .maneuver import Maneuver, load_maneuver, maneuver_files
 from .cosim import FmuHandle, Result, run_cases, run_maneuver
+from .maneuver import Maneuver, load_maneuver, maneuver_files
 
 __all__ = [
     "Chassis",
     "ChassisState",
+    "FmuHandle",
+    "Maneuver",
+    "Result",
     "Road",
     "SpinOut",
     "fmu_vehicle_params",
-    "Maneuver",
     "load_maneuver",
     "maneuver_files",
-    "FmuHandle",
-    "Result",
-    "run_maneuver",
     "run_cases",
+    "run_maneuver",
 ]

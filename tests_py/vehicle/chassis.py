@@ -232,7 +232,7 @@ def mb_rhs(x, steer_rate, P, mu=(1.0, 1.0, 1.0, 1.0), T=(0.0, 0.0, 0.0, 0.0), F_
 
     Raises _WheelStopped(i) where the original would divide by zero (wheel i's ground speed 0)."""
     sin, cos, atan = math.sin, math.cos, math.atan
-    (x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11, x12, x13, x14, x15, x16, x17, x18, x19, x20,
+    (_x0, _x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11, x12, x13, x14, x15, x16, x17, x18, x19, x20,
      x21, x22, x23, x24, x25, x26, x27, x28) = x  # fmt: skip
     a, b, Tf, Tr, Rw = P.a, P.b, P.T_f, P.T_r, P.R_w
     kinematic = abs(x3) < 0.1
@@ -588,7 +588,9 @@ class Chassis:
                 s += ds
         except _WheelStopped as e:
             self.status = (
-                f"rolled backwards (vx = {self.x[3]:.2f} m/s)" if self.x[3] < 0.1 else f"spin-out: {WHEELS[e.wheel]} wheel's ground speed reached 0"
+                f"rolled backwards (vx = {self.x[3]:.2f} m/s)"
+                if self.x[3] < 0.1
+                else f"spin-out: {WHEELS[e.wheel]} wheel's ground speed reached 0"
             )
             raise SpinOut(self.t, self.status, self.state) from None
         self.x = x
@@ -606,17 +608,17 @@ class Chassis:
         P = self._P
         k1 = mb_rhs(x, 0.0, P, mu, T, F)
         v1 = math.hypot(x[3], x[10])
-        x2 = [xi + 0.5 * h * ki for xi, ki in zip(x, k1)]
+        x2 = [xi + 0.5 * h * ki for xi, ki in zip(x, k1, strict=True)]
         k2 = mb_rhs(x2, 0.0, P, mu, T, F)
         v2 = math.hypot(x2[3], x2[10])
-        x3 = [xi + 0.5 * h * ki for xi, ki in zip(x, k2)]
+        x3 = [xi + 0.5 * h * ki for xi, ki in zip(x, k2, strict=True)]
         k3 = mb_rhs(x3, 0.0, P, mu, T, F)
         v3 = math.hypot(x3[3], x3[10])
-        x4 = [xi + h * ki for xi, ki in zip(x, k3)]
+        x4 = [xi + h * ki for xi, ki in zip(x, k3, strict=True)]
         k4 = mb_rhs(x4, 0.0, P, mu, T, F)
         v4 = math.hypot(x4[3], x4[10])
         h6 = h / 6.0
-        xn = [xi + h6 * (a + 2 * b + 2 * c + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4)]
+        xn = [xi + h6 * (a + 2 * b + 2 * c + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)]
         for i in range(23, 27):  # negative wheel spin forbidden (as the original)
             if xn[i] < 0.0:
                 xn[i] = 0.0
@@ -638,7 +640,7 @@ class Chassis:
             x[3] - 0.5 * P.T_r * x[5],
         )
         w = tuple(x[23:27])
-        slip = tuple((Rw * wi - ui) / max(abs(Rw * wi), abs(ui), 0.1) for wi, ui in zip(w, u))
+        slip = tuple((Rw * wi - ui) / max(abs(Rw * wi), abs(ui), 0.1) for wi, ui in zip(w, u, strict=True))
         return ChassisState(
             t=self.t,
             vx=x[3],
@@ -666,13 +668,13 @@ class Chassis:
         P, w = self._P, self.x[23:27]
         total = P.m * P.R_w * decel
         share = (0.5 * P.T_sb, 0.5 * P.T_sb, 0.5 * (1 - P.T_sb), 0.5 * (1 - P.T_sb))
-        return tuple(-total * sh * math.tanh(wi / 1.0) for sh, wi in zip(share, w))
+        return tuple(-total * sh * math.tanh(wi / 1.0) for sh, wi in zip(share, w, strict=True))
 
     def fmu_inputs(self):
         """The FMU inputs the chassis provides, for its current state."""
         st = self.state
         d = {"Vehicle.vx": st.vx, "Vehicle.vy": st.vy, "Vehicle.YawRate": st.yaw_rate}
-        for p, w in zip(WHEELS, st.wheel_speed):
+        for p, w in zip(WHEELS, st.wheel_speed, strict=True):
             d[f"PT.W{p}.rotv"] = w
         return d
 

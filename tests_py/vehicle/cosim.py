@@ -86,7 +86,7 @@ class Result:
 
     def at(self, name, t):
         """Value of column `name` at time t (nearest sample)."""
-        i = min(int(round(t / self.maneuver.dt)), len(self.t) - 1)
+        i = min(round(t / self.maneuver.dt), len(self.t) - 1)
         return self.data[i, self.cols[name]]
 
     @property
@@ -114,9 +114,13 @@ def _set(slave, var, values):
     for ty, (vrs, vals) in by_type.items():
         if ty == "Boolean":
             vals = [bool(x) for x in vals]
-        {"Real": slave.setReal, "Integer": slave.setInteger, "Boolean": slave.setBoolean, "String": slave.setString}[ty](
-            vrs, vals
-        )
+        setter = {
+            "Real": slave.setReal,
+            "Integer": slave.setInteger,
+            "Boolean": slave.setBoolean,
+            "String": slave.setString,
+        }
+        setter[ty](vrs, vals)
 
 
 def run_maneuver(man, fmu, progress=None, substeps="auto"):
@@ -220,7 +224,7 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
             decel = man.brake(t)
             brake = chassis.brake_torques(decel if st.vx > man.brake_release_below else 0.0)
             try:
-                st = chassis.step(dt, [a + b for a, b in zip(trq, brake)], swa)
+                st = chassis.step(dt, [a + b for a, b in zip(trq, brake, strict=True)], swa)
             except SpinOut as e:
                 status = e.reason + f" at t = {e.t:.3f} s"
                 last = k

@@ -126,4 +126,4 @@ def make_system(dest, evp_fmu, chassis_fmu):
 
 from .cosim_libcosim import CONNECTIONS, connections, run_maneuver_libcosim  # noqa: E402
 
-__all__ = ["build_chassis_fmu", "make_system", "ssd_text", "run_maneuver_libcosim", "CONNECTIONS", "connections", "SSD"]
+__all__ = ["CONNECTIONS", "SSD", "build_chassis_fmu", "connections", "make_system", "run_maneuver_libcosim", "ssd_text"]

@@ -32,7 +32,7 @@ release_below). A spin-out ends the step with an error (the master stops), logge
 
 from __future__ import annotations
 
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Boolean, Integer, Real, String
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
 WHEELS = ("FL", "FR", "RL", "RR")
@@ -176,7 +176,7 @@ class CommonRoadChassis(Fmi2Slave):
             self._brake = ch.brake_torques(decel if ch.state.vx > man.brake_release_below else 0.0)
         self._applied = tuple(float(v) for v in self.trq)
         try:
-            ch.step(step_size, [a + b for a, b in zip(self._applied, self._brake)], float(self.swa))
+            ch.step(step_size, [a + b for a, b in zip(self._applied, self._brake, strict=True)], float(self.swa))
         except SpinOut as e:
             self.log(f"{e.reason} at t = {e.t:.3f} s", Fmi2Status.error)
             return False
