@@ -1,15 +1,57 @@
 //! Builds the release cdylib and writes `target/fmu/EvPropulsion.fmu`:
-//! `modelDescription.xml`, `binaries/linux64/EvPropulsion.so`, `resources/params/*.toml` and
-//! `documentation/index.html`. The description and documentation are the ones build.rs generated
-//! for exactly this library build (found through cargo's JSON messages), so they cannot drift.
+//! `modelDescription.xml`, `binaries/<platform>/EvPropulsion.<so|dll|dylib>`,
+//! `resources/params/*.toml` and `documentation/index.html`. The description and documentation
+//! are the ones build.rs generated for exactly this library build (found through cargo's JSON
+//! messages), so they cannot drift.
 //!
-//! Usage: `cargo run -p packaging [-- --profile release|dev]` (make fmu).
+//! The platform folder and the library's name come from the target triple (the host's, or
+//! `--target`; see `platform.rs`). `--merge` adds the `binaries/<platform>/` folders of FMUs
+//! built on other machines (README, "Other platforms").
+//!
+//! Usage: `cargo run -p packaging [-- options]` (make fmu); `--help` lists the options.
 
-use std::io::{BufRead, BufReader, Write};
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use zip::write::SimpleFileOptions;
+use packaging::fmu::{self, Binaries, Description};
+use packaging::platform::Platform;
+
+const USAGE: &str = "\
+usage: cargo run --release -p packaging -- [options]
+  --profile <name>    cargo profile of the library build (default release)
+  --target <triple>   build the library for this Rust target (cargo build --target <triple>,
+                      into target/<triple>/); default: the host's, without --target
+  --merge <path>      add binaries built elsewhere: an FMU of the same build (same guid and
+                      modelIdentifier), all its binaries/<platform>/ folders; or one library
+                      file .../binaries/<platform>/EvPropulsion.<ext>; repeatable
+  --prefer-merged     for a platform in both, take the merged binaries (default: this build's)
+  --help              this text";
+
+#[derive(Debug)]
+struct Args {
+    profile: String,
+    target: Option<String>,
+    merge: Vec<PathBuf>,
+    prefer_merged: bool,
+}
+
+fn parse_args(args: impl IntoIterator<Item = String>) -> Result<Option<Args>, String> {
+    let mut a = Args { profile: "release".into(), target: None, merge: Vec::new(), prefer_merged: false };
+    let mut it = args.into_iter();
+    while let Some(arg) = it.next() {
+        let mut value = || it.next().ok_or_else(|| format!("{arg} needs a value\n{USAGE}"));
+        match arg.as_str() {
+            "--profile" => a.profile = value()?,
+            "--target" => a.target = Some(value()?),
+            "--merge" => a.merge.push(PathBuf::from(value()?)),
+            "--prefer-merged" => a.prefer_merged = true,
+            "--help" | "-h" => return Ok(None),
+            _ => return Err(format!("unknown argument {arg}\n{USAGE}")),
+        }
+    }
+    Ok(Some(a))
+}
 
 fn main() {
     if let Err(e) = run() {
@@ -19,21 +61,53 @@ fn main() {
 }
 
 fn run() -> Result<(), String> {
+    let Some(args) = parse_args(std::env::args().skip(1))? else {
+        println!("{USAGE}");
+        return Ok(());
+    };
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().ok_or("no workspace root")?.to_path_buf();
-    let args: Vec<String> = std::env::args().collect();
-    let profile =
-        args.iter().position(|a| a == "--profile").and_then(|i| args.get(i + 1)).map_or("release", |s| s.as_str());
-    let (so, out_dir) = build(&root, profile)?;
-    let fmu_dir = root.join("target").join("fmu");
-    std::fs::create_dir_all(&fmu_dir).map_err(|e| format!("{}: {e}", fmu_dir.display()))?;
-    let fmu = fmu_dir.join("EvPropulsion.fmu");
-
+    // Refuse an unknown --target before building anything.
+    let platform = Platform::from_triple(&match &args.target {
+        Some(t) => t.clone(),
+        None => host_triple()?,
+    })
+    .map_err(|e| {
+        if args.target.is_none() {
+            format!("{e} (the host's; --target <triple> picks another)")
+        } else {
+            e
+        }
+    })?;
+    if !platform.folder.standard {
+        println!(
+            "note: {} goes to binaries/{}/, a name FMI 2.0 does not standardize; importers that only know \
+             the standard names will not look there",
+            platform.triple, platform.folder.name
+        );
+    }
+    let (lib, out_dir) = build(&root, &args.profile, args.target.as_deref(), &platform)?;
     let read = |p: &Path| std::fs::read(p).map_err(|e| format!("{}: {e}", p.display()));
-    let mut entries: Vec<(String, Vec<u8>)> = vec![
-        ("modelDescription.xml".into(), read(&out_dir.join("modelDescription.xml"))?),
-        ("binaries/linux64/EvPropulsion.so".into(), read(&so)?),
-        ("documentation/index.html".into(), read(&out_dir.join("index.html"))?),
-    ];
+    let xml = read(&out_dir.join("modelDescription.xml"))?;
+    let desc = Description::parse(&xml)?;
+
+    let local = Binaries {
+        folder: platform.folder,
+        files: vec![(platform.fmu_path(&desc.model_identifier), read(&lib)?)],
+        origin: format!("this build ({})", platform.triple),
+    };
+    fmu::check_binaries(&local, &desc)?;
+    let mut merged = Vec::new();
+    for path in &args.merge {
+        let (found, notes) = fmu::read_merge(path, &desc, &xml)?;
+        notes.iter().for_each(|n| println!("note: {n}"));
+        merged.extend(found);
+    }
+    let (binaries, notes) = fmu::join(vec![local], merged, args.prefer_merged);
+    notes.iter().for_each(|n| println!("note: {n}"));
+    let platforms: Vec<&str> = binaries.iter().map(|b| b.folder.name).collect();
+    let platforms = platforms.join(", ");
+
+    let mut rest = vec![("documentation/index.html".to_string(), read(&out_dir.join("index.html"))?)];
     let mut params: Vec<PathBuf> = std::fs::read_dir(root.join("params"))
         .map_err(|e| format!("params/: {e}"))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -42,28 +116,39 @@ fn run() -> Result<(), String> {
     params.sort();
     for p in &params {
         let name = p.file_name().unwrap().to_string_lossy();
-        entries.push((format!("resources/params/{name}"), read(p)?));
+        rest.push((format!("resources/params/{name}"), read(p)?));
     }
+    let entries = fmu::entries(xml, binaries, rest);
 
-    let file = std::fs::File::create(&fmu).map_err(|e| format!("{}: {e}", fmu.display()))?;
-    let mut zip = zip::ZipWriter::new(file);
-    // fixed time stamps: the same build gives the same archive
-    let opts = SimpleFileOptions::default()
-        .compression_method(zip::CompressionMethod::Deflated)
-        .last_modified_time(zip::DateTime::default());
-    for (name, data) in &entries {
-        zip.start_file(name.as_str(), opts).map_err(|e| e.to_string())?;
-        zip.write_all(data).map_err(|e| e.to_string())?;
-    }
-    zip.finish().map_err(|e| e.to_string())?;
+    let fmu_dir = root.join("target").join("fmu");
+    std::fs::create_dir_all(&fmu_dir).map_err(|e| format!("{}: {e}", fmu_dir.display()))?;
+    let fmu = fmu_dir.join(format!("{}.fmu", desc.model_identifier));
+    fmu::write(&fmu, &entries)?;
     std::fs::write(fmu_dir.join("modelDescription.xml"), &entries[0].1).map_err(|e| e.to_string())?;
     let size = std::fs::metadata(&fmu).map(|m| m.len()).unwrap_or(0);
-    println!("wrote {} ({} files, {:.1} KiB, profile {profile})", fmu.display(), entries.len(), size as f64 / 1024.0);
+    println!(
+        "wrote {} ({} files, {:.1} KiB, profile {}, binaries: {platforms})",
+        fmu.display(),
+        entries.len(),
+        size as f64 / 1024.0,
+        args.profile
+    );
     Ok(())
 }
 
-/// Runs cargo for the library and returns (path of the .so, OUT_DIR of its build script).
-fn build(root: &Path, profile: &str) -> Result<(PathBuf, PathBuf), String> {
+/// The host's target triple, from `rustc -vV` (the compiler cargo uses: `$RUSTC`, else `rustc`).
+fn host_triple() -> Result<String, String> {
+    let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
+    let out = Command::new(&rustc).arg("-vV").output().map_err(|e| format!("cannot run {rustc} -vV: {e}"))?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    text.lines()
+        .find_map(|l| l.strip_prefix("host: "))
+        .map(|h| h.trim().to_owned())
+        .ok_or_else(|| format!("{rustc} -vV printed no host triple"))
+}
+
+/// Runs cargo for the library and returns (path of the library, OUT_DIR of its build script).
+fn build(root: &Path, profile: &str, target: Option<&str>, platform: &Platform) -> Result<(PathBuf, PathBuf), String> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let mut cmd = Command::new(cargo);
     cmd.current_dir(root).args(["build", "-p", "ev_propulsion", "--lib", "--message-format=json-render-diagnostics"]);
@@ -72,9 +157,12 @@ fn build(root: &Path, profile: &str) -> Result<(PathBuf, PathBuf), String> {
     } else {
         cmd.args(["--profile", profile]);
     }
+    if let Some(t) = target {
+        cmd.args(["--target", t]);
+    }
     let mut child = cmd.stdout(Stdio::piped()).spawn().map_err(|e| format!("cannot run cargo: {e}"))?;
     let stdout = child.stdout.take().ok_or("no stdout")?;
-    let (mut so, mut out_dir) = (None, None);
+    let (mut lib, mut out_dir, mut missing) = (None, None, None);
     for line in BufReader::new(stdout).lines() {
         let line = line.map_err(|e| e.to_string())?;
         let Ok(msg) = serde_json::from_str::<serde_json::Value>(&line) else { continue };
@@ -86,10 +174,20 @@ fn build(root: &Path, profile: &str) -> Result<(PathBuf, PathBuf), String> {
             Some("compiler-artifact")
                 if msg["target"]["kind"].as_array().is_some_and(|k| k.iter().any(|k| k == "cdylib")) =>
             {
-                so = msg["filenames"]
+                // the name cargo gives this target's cdylib (not the import library or debug info)
+                let want = platform.cargo_file_name(msg["target"]["name"].as_str().unwrap_or("ev_propulsion"));
+                let files: Vec<&str> = msg["filenames"]
                     .as_array()
-                    .and_then(|f| f.iter().filter_map(|f| f.as_str()).find(|f| f.ends_with(".so")))
-                    .map(PathBuf::from);
+                    .map(|f| f.iter().filter_map(|f| f.as_str()).collect())
+                    .unwrap_or_default();
+                lib = files.iter().find(|f| Path::new(f).file_name().is_some_and(|n| *n == *want)).map(PathBuf::from);
+                if lib.is_none() {
+                    missing = Some(format!(
+                        "cargo built no {want} for {} (it reported {})",
+                        platform.triple,
+                        files.join(", ")
+                    ));
+                }
             }
             Some("build-script-executed") => out_dir = msg["out_dir"].as_str().map(PathBuf::from),
             _ => {}
@@ -97,7 +195,42 @@ fn build(root: &Path, profile: &str) -> Result<(PathBuf, PathBuf), String> {
     }
     let status = child.wait().map_err(|e| e.to_string())?;
     if !status.success() {
-        return Err(format!("cargo build failed ({status})"));
+        let hint = match target {
+            Some(t) => format!(
+                "; for --target {t}: `rustup target add {t}` and a linker for it are needed (README, \"Other platforms\")"
+            ),
+            None => String::new(),
+        };
+        return Err(format!("cargo build failed ({status}){hint}"));
     }
-    Ok((so.ok_or("cargo reported no cdylib")?, out_dir.ok_or("cargo reported no build-script OUT_DIR")?))
+    if let Some(e) = missing {
+        return Err(e);
+    }
+    Ok((lib.ok_or("cargo reported no cdylib")?, out_dir.ok_or("cargo reported no build-script OUT_DIR")?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args(s: &str) -> Result<Option<Args>, String> {
+        parse_args(s.split_whitespace().map(str::to_owned))
+    }
+
+    #[test]
+    fn no_arguments_is_the_default_build() {
+        let a = args("").unwrap().unwrap();
+        assert_eq!((a.profile.as_str(), a.target, a.merge.len(), a.prefer_merged), ("release", None, 0, false));
+    }
+
+    #[test]
+    fn merge_is_repeatable_and_unknown_arguments_are_refused() {
+        let a = args("--merge a.fmu --target x86_64-pc-windows-msvc --merge b.fmu --prefer-merged").unwrap().unwrap();
+        assert_eq!(a.merge, [PathBuf::from("a.fmu"), PathBuf::from("b.fmu")]);
+        assert_eq!(a.target.as_deref(), Some("x86_64-pc-windows-msvc"));
+        assert!(a.prefer_merged);
+        assert!(args("--merge").unwrap_err().starts_with("--merge needs a value"));
+        assert!(args("--mrege a.fmu").unwrap_err().starts_with("unknown argument --mrege"));
+        assert!(args("--help").unwrap().is_none());
+    }
 }
