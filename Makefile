@@ -37,8 +37,11 @@ venv: $(VENV)/.installed
 
 setup: sysdeps venv
 
+# MERGE="a.fmu b.fmu": also put in the binaries/<platform>/ folders of these FMUs (or library files
+# .../binaries/<platform>/EvPropulsion.<ext>) built elsewhere from the same commit (README, "Other
+# platforms"). PACKAGING_ARGS: more options of packaging (--target <triple>, --prefer-merged, --help).
 fmu:
-	cargo run -q --release -p packaging
+	cargo run -q --release -p packaging -- $(foreach m,$(MERGE),--merge $(m)) $(PACKAGING_ARGS)
 
 docs:
 	cargo build -q
