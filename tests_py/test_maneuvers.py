@@ -10,6 +10,7 @@ Then every case, in the [short] variant of its file where it has one (`make demo
 ones), all runs on 2 processes at once (module fixture); each assertion names its figure.
 """
 
+import itertools
 import math
 import random
 
@@ -278,7 +279,7 @@ def test_fig36_traction_diagram_demand_rises_with_the_pedal_within_availability(
     for n in names:
         r = runs[n]
         curves.append(np.interp(grid, np.maximum.accumulate(r["vx"] * KMH), r["MCU.TorqueDemand"]))
-    for lo, hi in zip(curves, curves[1:]):
+    for lo, hi in itertools.pairwise(curves):
         assert np.all(hi >= lo), (lo, hi)
     assert curves[-1].min() > 0.9 * 4500.0  # full pedal: the two motors' 2 x 250 N m x 9
     for r in runs.values():
@@ -409,7 +410,7 @@ def test_fig59_60_68_69_slip_control_reaches_at_least_the_speed_without(results,
 
 
 def test_fig63_64_one_motor_axles_trade_speed_for_traction_through_the_open_differential(results):
-    """AWD 1x1 (report 3.4.2: a differential splits the axle torque equally): the issue's claim
+    """AWD 1x1 (report 3.4.2: a differential splits the axle torque equally): the expectation
     "with slip control at least the speed without" does not hold here, by physics. Without slip
     control the ice wheel spins up, and the torque that accelerates its inertia (wheel 1.7 kg m^2
     plus its half of the reflected rotor) also reaches the dry wheel; the stored spin comes back as

@@ -2,7 +2,8 @@
 speeds set by hand as in test_tm.py: the car rolls without slip at vx, and Vehicle.YawRate is set
 to give the controller a yaw-rate error.
 
-Expected values are written here from the issue's description, independently of the Rust code:
+Expected values are written here from the documented formulas (README; the header of
+src/model/torque/yaw_control.rs), independently of the Rust code:
 - reference: TV.YawRateRef = vx delta / (L + K_us vx^2), delta = SWA / Steering_ratio,
   |TV.YawRateRef| <= TV.MuMax g / vx (vehicle.metrics.yaw_rate_reference_formula), in steady state
   (an FMU with TV.RefTimeConstant lags it by a first order; set to 0 here where not tested);
@@ -20,6 +21,7 @@ import math
 
 import numpy as np
 import pytest
+
 from conftest import DEFAULTS, WHEELS, run_steps
 from vehicle.metrics import G, yaw_rate_reference_formula
 
@@ -106,7 +108,10 @@ def test_reference_lags_by_its_time_constant(slave):
     tau = TV["RefTimeConstant"]
     n0, n = 50, 50 + round(6 * tau / 1e-3)
     vals = start(0.0, 80.0, **{"TV.RefTimeConstant": tau})
-    y = run(slave, "awd_2x2.toml", vals, n, inputs=lambda k: {"Driver.SteeringWheelAngle": math.radians(20.0)} if k == n0 else None)
+    def steer(k):
+        return {"Driver.SteeringWheelAngle": math.radians(20.0)} if k == n0 else None
+
+    y = run(slave, "awd_2x2.toml", vals, n, inputs=steer)
     ref = y[n0:, C["TV.YawRateRef"]]  # ref[j]: after j ticks with the new angle
     assert ref[0] == 0.0
     final = ref_formula(20.0, 80.0)
@@ -194,7 +199,8 @@ def test_torque_difference_has_the_sign_of_the_error_and_equals_the_moment(slave
         pairs = {"awd_2x2.toml": "FR" if err < 0 else "FR RR", "trimotor_1f2r.toml": "RR"}[layout]
         for right in pairs.split():
             left = right[0] + "L"
-            assert sign * y[-1, C[f"TM.WheelRequest.{right}"]] > 10.0 and sign * y[-1, C[f"TM.WheelRequest.{left}"]] < -10.0
+            assert sign * y[-1, C[f"TM.WheelRequest.{right}"]] > 10.0
+            assert sign * y[-1, C[f"TM.WheelRequest.{left}"]] < -10.0
 
 
 def test_feed_forward_is_jz_times_the_reference_rate(slave):
@@ -227,7 +233,10 @@ def test_integral_is_held_at_what_the_wheels_can_give(slave):
     assert abs(m[-1] - m[-500]) < 1e-3 * m_max  # held, not growing
     # the error reverses: the moment falls at the integral's rate from the held value
     i_gain = TV["YawRate_i"]
-    _, y2 = run_steps(slave, 300, outputs=OUT, t0=3.0, inputs=lambda k: {"Vehicle.YawRate": ref + 0.5} if k == 0 else None)
+    def reverse(k):
+        return {"Vehicle.YawRate": ref + 0.5} if k == 0 else None
+
+    _, y2 = run_steps(slave, 300, outputs=OUT, t0=3.0, inputs=reverse)
     m2 = y2[:, C["TV.YawMomentRequest"]]
     assert m2[100] < m[-1] - 0.8 * 0.1 * 0.5 * i_gain
 
@@ -259,7 +268,7 @@ def test_moment_fades_in_above_the_speed_dead_band(slave, make_slave):
 def test_closed_loop_off_is_the_open_loop_whatever_the_yaw_rate(make_slave):
     """TV_closed_loop false (set) with a varying yaw-rate error against the FMU's default (not set)
     with none: every output is the same, no yaw moment, and L2R is eq. 2."""
-    outs = OUT + ["PT.Trq_Supp2Bdy1.y", "Battery.Power"]
+    outs = [*OUT, "PT.Trq_Supp2Bdy1.y", "Battery.Power"]
 
     def inputs_a(k):
         t = k * 1e-3

@@ -1,4 +1,4 @@
-//! The model's time stepping (DESIGN §4): the controller runs on the fixed grid
+//! The model's time stepping (docs/ARCHITECTURE.md, Numerics): the controller runs on the fixed grid
 //! t0 + n·Ts_control (time is never accumulated); between grid points and communication points
 //! the powertrain integrates exactly with the commands held from the last tick. A communication
 //! step may be any length: whole ticks plus partial segments.

@@ -31,7 +31,7 @@
 //!   TV.SWA_DeadBand` (59°), which runs from 0 to 1 whatever the vehicle's
 //!   steering ratio and lock, so `K` is the bias at full effective steering
 //!   and `MaxSpeed` and transfers between vehicles. The default `K` 0.3542
-//!   gives exactly the L2R of the earlier road-wheel normalization with 5.5
+//!   gives exactly the L2R of the report's road-wheel normalization with 5.5
 //!   (the two differ by the constant factor δ′max/(`Steering_ratio`·δmax)).
 //!   0 keeps that reading, below.
 //! * **δ and δmax (`TV.Normalization` = 0).** `δ` is the *road-wheel* angle, the effective
