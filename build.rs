@@ -1,6 +1,8 @@
 //! Generates the FMU's interface from the two source tables, so nothing is kept in step by hand:
 //! - `modelDescription/variables.toml`: name, type, causality, variability, unit, description,
-//!   and the Rust place of every variable;
+//!   and the Rust place of every variable; copies per wheel, axle, motor or mode are written once
+//!   with `positions` and `{placeholder}`s and expanded here (`expand`; syntax at the top of
+//!   that file);
 //! - `params/default.toml`: the start value of every parameter.
 //!
 //! Writes into OUT_DIR: `modelDescription.xml`, `vars_generated.rs` (value-reference table,
@@ -20,8 +22,12 @@ use sha2::{Digest, Sha256};
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Table {
+    /// Named position lists, for `positions = "<list>"`.
+    #[serde(default)]
+    positions: BTreeMap<String, Vec<toml::Table>>,
     unit: Vec<Unit>,
-    variable: Vec<Var>,
+    /// The entries as written; `expand` turns them into `Var`s.
+    variable: Vec<toml::Table>,
 }
 
 #[derive(Deserialize)]
@@ -75,9 +81,10 @@ struct Resolved {
 }
 
 const TYPES: [&str; 4] = ["Real", "Integer", "Boolean", "String"];
+const VARS: &str = "modelDescription/variables.toml";
 
 fn main() {
-    let vars_path = "modelDescription/variables.toml";
+    let vars_path = VARS;
     let params_path = "params/default.toml";
     println!("cargo:rerun-if-changed={vars_path}");
     println!("cargo:rerun-if-changed={params_path}");
@@ -88,7 +95,9 @@ fn main() {
     let mut flat = BTreeMap::new();
     flatten("", &defaults, &mut flat);
 
-    let resolved = resolve(&table, &flat);
+    let lists = position_lists(&table.positions);
+    let vars = expand(&table.variable, &lists);
+    let resolved = resolve(&vars, &flat);
     let units: BTreeMap<&str, &Unit> = table.unit.iter().map(|u| (u.name.as_str(), u)).collect();
     for r in &resolved {
         if let Some(u) = &r.v.unit {
@@ -138,12 +147,255 @@ fn flatten(prefix: &str, t: &toml::Table, out: &mut BTreeMap<String, toml::Value
     }
 }
 
-fn resolve(table: &Table, flat: &BTreeMap<String, toml::Value>) -> Vec<Resolved> {
-    let mut next_vr = [0u32; 4];
-    let mut seen = std::collections::HashSet::new();
+// ---------------------------------------------------------------- expansion of `positions`
+
+/// Placeholders every position has: its name, its 0-based index in the list, the name in lower case.
+const AUTOMATIC: [&str; 3] = ["pos", "i", "lower"];
+
+/// One position of a list: placeholder name -> value (`pos`, `i`, `lower` and the list's own).
+type Position = BTreeMap<String, String>;
+
+/// The `[positions]` lists, checked, with the automatic placeholders added.
+fn position_lists(raw: &BTreeMap<String, Vec<toml::Table>>) -> BTreeMap<String, Vec<Position>> {
+    let mut lists = BTreeMap::new();
+    for (list, entries) in raw {
+        let ctx = format!("{VARS}: [positions] {list}");
+        assert!(!entries.is_empty(), "{ctx}: the list is empty");
+        let mut out: Vec<Position> = Vec::new();
+        for (i, e) in entries.iter().enumerate() {
+            let mut p = Position::new();
+            for (k, v) in e {
+                assert!(is_ident(k), "{ctx}: position {}: {k:?} is not a placeholder name (letters, digits, _)", i + 1);
+                assert!(
+                    k == "pos" || !AUTOMATIC.contains(&k.as_str()),
+                    "{ctx}: position {}: {{{k}}} is automatic",
+                    i + 1
+                );
+                let text = v.as_str().unwrap_or_else(|| panic!("{ctx}: position {}: {k} = {v} is not a string", i + 1));
+                p.insert(k.clone(), text.to_owned());
+            }
+            let pos = p.get("pos").cloned().unwrap_or_else(|| panic!("{ctx}: position {} has no `pos`", i + 1));
+            assert!(out.iter().all(|q| q["pos"] != pos), "{ctx}: position {pos} is listed twice");
+            if let Some(first) = out.first() {
+                let keys =
+                    |p: &Position| p.keys().filter(|k| !AUTOMATIC.contains(&k.as_str())).cloned().collect::<Vec<_>>();
+                assert_eq!(
+                    keys(first),
+                    keys(&p),
+                    "{ctx}: position {pos} does not define the same placeholders as {}",
+                    first["pos"]
+                );
+            }
+            out.push(with_automatic(p, i));
+        }
+        lists.insert(list.clone(), out);
+    }
+    lists
+}
+
+fn with_automatic(mut p: Position, i: usize) -> Position {
+    let lower = p["pos"].to_lowercase();
+    p.insert("i".into(), i.to_string());
+    p.insert("lower".into(), lower);
+    p
+}
+
+fn is_ident(s: &str) -> bool {
+    !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+}
+
+/// The placeholders `{name}` in `s`, in order, with their byte ranges (other braces are text).
+fn placeholder_spans(s: &str) -> Vec<(std::ops::Range<usize>, &str)> {
     let mut out = Vec::new();
-    for v in &table.variable {
-        assert!(seen.insert(v.name.clone()), "duplicate variable {}", v.name);
+    let mut from = 0;
+    while let Some(a) = s[from..].find('{').map(|a| from + a) {
+        from = a + 1;
+        if let Some(b) = s[from..].find('}').map(|b| from + b) {
+            if is_ident(&s[from..b]) {
+                out.push((a..b + 1, &s[from..b]));
+                from = b + 1;
+            }
+        }
+    }
+    out
+}
+
+fn placeholders(s: &str) -> Vec<&str> {
+    placeholder_spans(s).into_iter().map(|(_, p)| p).collect()
+}
+
+/// The first placeholder in any string of `v`, as (field, placeholder).
+fn first_placeholder(t: &toml::Table) -> Option<(String, String)> {
+    fn walk(v: &toml::Value) -> Option<String> {
+        match v {
+            toml::Value::String(s) => placeholders(s).first().map(|p| p.to_string()),
+            toml::Value::Array(a) => a.iter().find_map(walk),
+            toml::Value::Table(t) => t.values().find_map(walk),
+            _ => None,
+        }
+    }
+    t.iter().find_map(|(k, v)| walk(v).map(|p| (k.clone(), p)))
+}
+
+/// Replaces the placeholders in every string of `t` (recursively) by the position's values.
+fn substitute(t: &mut toml::Table, p: &Position, ctx: &str) {
+    fn walk(v: &mut toml::Value, p: &Position, ctx: &str, field: &str) {
+        match v {
+            toml::Value::String(s) => {
+                let mut text = String::new();
+                let mut last = 0;
+                for (range, ph) in placeholder_spans(s) {
+                    let value = p.get(ph).unwrap_or_else(|| {
+                        let known: Vec<String> = p.keys().map(|k| format!("{{{k}}}")).collect();
+                        panic!("{ctx}: {field}: unknown placeholder {{{ph}}} (this list has {})", known.join(", "))
+                    });
+                    text.push_str(&s[last..range.start]);
+                    text.push_str(value);
+                    last = range.end;
+                }
+                text.push_str(&s[last..]);
+                *s = text;
+            }
+            toml::Value::Array(a) => a.iter_mut().for_each(|x| walk(x, p, ctx, field)),
+            toml::Value::Table(t) => t.iter_mut().for_each(|(k, x)| walk(x, p, ctx, &format!("{field}.{k}"))),
+            _ => {}
+        }
+    }
+    for (k, v) in t.iter_mut() {
+        walk(v, p, ctx, k);
+    }
+}
+
+/// How error messages name the entry `n` (0-based): its number and name as written (the first
+/// member's for a group).
+fn entry_label(n: usize, entry: &toml::Table) -> String {
+    let name = match (entry.get("name"), entry.get("group")) {
+        (Some(toml::Value::String(s)), _) => format!("{s:?}"),
+        (_, Some(toml::Value::Array(members))) => match members.first().and_then(|m| m.get("name")) {
+            Some(toml::Value::String(s)) => format!("group {s:?}, ... ({} members)", members.len()),
+            _ => "group".into(),
+        },
+        _ => "(no name)".into(),
+    };
+    format!("{VARS}: [[variable]] #{} {name}", n + 1)
+}
+
+/// The variables of the table in order: an entry with `positions` becomes one variable per
+/// position (per position and member with `[[variable.group]]`); the others are taken as they are.
+fn expand(entries: &[toml::Table], lists: &BTreeMap<String, Vec<Position>>) -> Vec<Var> {
+    let mut out = Vec::new();
+    let mut declared_by: BTreeMap<String, String> = BTreeMap::new();
+    let mut push = |label: &str, t: toml::Table| {
+        let name = t.get("name").and_then(|x| x.as_str()).unwrap_or_else(|| panic!("{label}: no name")).to_owned();
+        let v: Var = toml::Value::Table(t).try_into().unwrap_or_else(|e| panic!("{label}: {name}: {e}"));
+        if let Some(other) = declared_by.insert(name.clone(), label.to_owned()) {
+            if other == label {
+                panic!("{label}: expands to {name} more than once (a placeholder in the name that varies with the position is missing)");
+            }
+            panic!(
+                "{label}: {name} is already declared by {}",
+                other.trim_start_matches(VARS).trim_start_matches(": ")
+            );
+        }
+        out.push(v);
+    };
+    for (n, entry) in entries.iter().enumerate() {
+        let label = entry_label(n, entry);
+        let mut base = entry.clone();
+        let positions = base.remove("positions");
+        let group = base.remove("group");
+        let Some(positions) = positions else {
+            assert!(group.is_none(), "{label}: [[variable.group]] without `positions`");
+            assert!(!base.contains_key("override"), "{label}: `override` without `positions`");
+            if let Some((field, ph)) = first_placeholder(&base) {
+                panic!("{label}: placeholder {{{ph}}} in {field}, but the entry has no `positions`");
+            }
+            push(&label, base);
+            continue;
+        };
+        let (list_name, list) = match &positions {
+            toml::Value::String(s) => {
+                let list = lists.get(s).unwrap_or_else(|| {
+                    let known: Vec<&str> = lists.keys().map(|k| k.as_str()).collect();
+                    panic!("{label}: unknown position list {s:?} (known: {})", known.join(", "))
+                });
+                (format!("{s:?}"), list.clone())
+            }
+            toml::Value::Array(a) if !a.is_empty() => {
+                let mut list: Vec<Position> = Vec::new();
+                for (i, x) in a.iter().enumerate() {
+                    let pos = x.as_str().unwrap_or_else(|| panic!("{label}: positions: {x} is not a position name"));
+                    assert!(list.iter().all(|q| q["pos"] != pos), "{label}: positions: {pos} is listed twice");
+                    list.push(with_automatic(Position::from([("pos".to_owned(), pos.to_owned())]), i));
+                }
+                (positions.to_string(), list)
+            }
+            other => panic!("{label}: positions = {other}: neither a list name nor an array of position names"),
+        };
+        let members: Vec<toml::Table> = match group {
+            None => vec![toml::Table::new()],
+            Some(toml::Value::Array(a)) if !a.is_empty() => {
+                assert!(!base.contains_key("override"), "{label}: `override` belongs in the group's members");
+                assert!(!base.contains_key("name"), "{label}: a group's names belong in its members");
+                a.into_iter()
+                    .map(|m| match m {
+                        toml::Value::Table(t) => t,
+                        other => panic!("{label}: group member {other} is not a table"),
+                    })
+                    .collect()
+            }
+            Some(other) => panic!("{label}: group = {other}: not a non-empty array of [[variable.group]] tables"),
+        };
+        // Each member with the entry's fields, and its per-position overrides.
+        let mut templates = Vec::new();
+        for m in members {
+            for k in ["positions", "group"] {
+                assert!(!m.contains_key(k), "{label}: a group member cannot have `{k}`");
+            }
+            let mut t = base.clone();
+            t.extend(m);
+            let name = t.get("name").and_then(|x| x.as_str()).unwrap_or_else(|| panic!("{label}: no name")).to_owned();
+            assert!(
+                !placeholders(&name).is_empty(),
+                "{label}: has positions = {list_name} but the name {name:?} has no placeholder such as {{pos}}"
+            );
+            // what the override errors name: the entry, and in a group the member
+            let who = if entry.contains_key("group") { format!("{label}: member {name:?}") } else { label.clone() };
+            let overrides = match t.remove("override") {
+                None => toml::Table::new(),
+                Some(toml::Value::Table(o)) => o,
+                Some(other) => panic!("{who}: override = {other} is not a table"),
+            };
+            for (pos, o) in &overrides {
+                assert!(
+                    list.iter().any(|q| &q["pos"] == pos),
+                    "{who}: override.{pos}: {pos} is not a position of {list_name}"
+                );
+                let o = o.as_table().unwrap_or_else(|| panic!("{who}: override.{pos} is not a table"));
+                for k in ["name", "positions", "group", "override"] {
+                    assert!(!o.contains_key(k), "{who}: override.{pos} cannot set `{k}`");
+                }
+            }
+            templates.push((t, overrides));
+        }
+        for p in &list {
+            for (t, overrides) in &templates {
+                let mut v = t.clone();
+                if let Some(o) = overrides.get(&p["pos"]).and_then(|o| o.as_table()) {
+                    v.extend(o.clone());
+                }
+                substitute(&mut v, p, &format!("{label} at {}", p["pos"]));
+                push(&label, v);
+            }
+        }
+    }
+    out
+}
+
+fn resolve(vars: &[Var], flat: &BTreeMap<String, toml::Value>) -> Vec<Resolved> {
+    let mut next_vr = [0u32; 4];
+    let mut out = Vec::new();
+    for v in vars {
         let ti = TYPES.iter().position(|t| *t == v.ty).unwrap_or_else(|| panic!("{}: bad type {}", v.name, v.ty));
         assert!(["input", "output", "parameter"].contains(&v.causality.as_str()), "{}: bad causality", v.name);
         assert!(
@@ -182,7 +434,7 @@ fn resolve(table: &Table, flat: &BTreeMap<String, toml::Value>) -> Vec<Resolved>
     }
     for k in flat.keys() {
         assert!(
-            table.variable.iter().any(|v| &v.name == k && v.causality == "parameter"),
+            vars.iter().any(|v| &v.name == k && v.causality == "parameter"),
             "params/default.toml: {k} is not a parameter in modelDescription/variables.toml"
         );
     }
