@@ -156,15 +156,53 @@ def flatten(table, prefix=""):
             yield name, v
 
 
+def expanded_variables(path):
+    """The rows of the variable table with its `positions` expanded, written here from the syntax
+    described at the top of the file (independently of build.rs): an entry with `positions` (a
+    list name of `[positions]` or a list of names) gives one row per position, or one per
+    position and `[[variable.group]]` member, position by position; `{pos}`, `{i}`, `{lower}` and
+    the list's own keys are replaced in every string; `override.<pos>` replaces fields."""
+    with open(path, "rb") as f:
+        doc = tomllib.load(f)
+    lists = doc.get("positions", {})
+
+    def fill(x, p):
+        if isinstance(x, str):
+            return re.sub(r"\{([A-Za-z0-9_]+)\}", lambda m: p[m.group(1)], x)
+        if isinstance(x, list):
+            return [fill(y, p) for y in x]
+        if isinstance(x, dict):
+            return {k: fill(v, p) for k, v in x.items()}
+        return x
+
+    rows = []
+    for entry in doc["variable"]:
+        e = dict(entry)
+        pos = e.pop("positions", None)
+        if pos is None:
+            rows.append(e)
+            continue
+        plist = lists[pos] if isinstance(pos, str) else [{"pos": n} for n in pos]
+        members = e.pop("group", [{}])
+        for i, p in enumerate(plist):
+            p = {**p, "i": str(i), "lower": p["pos"].lower()}
+            for m in members:
+                row = {**e, **m}
+                row.update(row.pop("override", {}).get(p["pos"], {}))
+                rows.append(fill(row, p))
+    return rows
+
+
 def test_description_matches_the_variable_table(variables):
     """modelDescription.xml is generated from modelDescription/variables.toml: same names,
-    causality, variability, type and unit, in the same order."""
-    with open(ROOT / "modelDescription" / "variables.toml", "rb") as f:
-        table = tomllib.load(f)["variable"]
+    causality, variability, type, unit and description, in the same order."""
+    table = expanded_variables(ROOT / "modelDescription" / "variables.toml")
+    assert len(table) > 150
     assert list(variables) == [v["name"] for v in table]
     for row in table:
         v = variables[row["name"]]
         assert (v.causality, v.variability, v.type) == (row["causality"], row["variability"], row["type"]), row["name"]
+        assert v.description == row["description"], row["name"]
         if "unit" in row:
             assert v.unit == row["unit"], row["name"]
 
