@@ -9,8 +9,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use ev_propulsion::fmi2::types::*;
 use ev_propulsion::fmi2::*;
-use ev_propulsion::model::generated::{GUID, VARIABLES};
-use ev_propulsion::model::params;
+use ev_propulsion::fmu::generated::{GUID, VARIABLES};
+use ev_propulsion::fmu::params;
 
 struct Counting;
 // Per thread: only the host loop's own thread is counted. The test harness's main thread does
@@ -104,7 +104,7 @@ fn stepping_loop_allocates_nothing() {
                     .map(|n| vr(n))
                     .collect();
             let outputs: Vec<u32> =
-                VARIABLES.iter().filter(|v| v.ty == ev_propulsion::model::vars::VarType::Real).map(|v| v.vr).collect();
+                VARIABLES.iter().filter(|v| v.ty == ev_propulsion::fmu::table::VarType::Real).map(|v| v.vr).collect();
             let mut vals = [0.0f64; 6];
             let mut out = vec![0.0f64; outputs.len()];
             let mode = vr("Driver.DrivingMode");

@@ -16,9 +16,9 @@ mod common;
 
 use common::{index, Fmu, Msg};
 use ev_propulsion::fmi2::types::*;
-use ev_propulsion::model::generated::VARIABLES;
-use ev_propulsion::model::params::SHIPPED_FILES;
-use ev_propulsion::model::vars::{Causality, VarType, Variability};
+use ev_propulsion::fmu::generated::VARIABLES;
+use ev_propulsion::fmu::params::SHIPPED_FILES;
+use ev_propulsion::fmu::table::{Causality, VarType, Variability};
 
 const H: f64 = 1e-3;
 

@@ -10,9 +10,9 @@ use std::sync::Barrier;
 
 use common::Fmu;
 use ev_propulsion::fmi2::types::*;
-use ev_propulsion::model::generated::VARIABLES;
-use ev_propulsion::model::params::SHIPPED_FILES;
-use ev_propulsion::model::vars::Causality;
+use ev_propulsion::fmu::generated::VARIABLES;
+use ev_propulsion::fmu::params::SHIPPED_FILES;
+use ev_propulsion::fmu::table::Causality;
 
 const N: usize = 8;
 const STEPS: usize = 2500;

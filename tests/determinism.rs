@@ -10,9 +10,9 @@ use std::ffi::CString;
 
 use ev_propulsion::fmi2::types::*;
 use ev_propulsion::fmi2::*;
-use ev_propulsion::model::generated::{GUID, VARIABLES};
-use ev_propulsion::model::params;
-use ev_propulsion::model::vars::VarType;
+use ev_propulsion::fmu::generated::{GUID, VARIABLES};
+use ev_propulsion::fmu::params;
+use ev_propulsion::fmu::table::VarType;
 
 struct Counting;
 
@@ -113,7 +113,7 @@ fn run(cs: &[Fmi2Component], traces: &mut [Vec<u64>]) -> usize {
     let inputs: Vec<u32> = INPUTS.iter().map(|n| vr(n)).collect();
     let outputs: Vec<u32> = VARIABLES
         .iter()
-        .filter(|v| v.ty == VarType::Real && v.causality == ev_propulsion::model::vars::Causality::Output)
+        .filter(|v| v.ty == VarType::Real && v.causality == ev_propulsion::fmu::table::Causality::Output)
         .map(|v| v.vr)
         .collect();
     assert!(outputs.len() >= 20);

@@ -1,7 +1,7 @@
 //! Fault injection (`Fault.Motor.<pos>.Derate`): a derated or dead motor, and the controller
 //! keeps running with the torque moved to the other axle where the layout allows.
 
-use ev_propulsion::model::params::shipped;
+use ev_propulsion::fmu::params::shipped;
 use ev_propulsion::model::Model;
 
 const R: f64 = 0.344;

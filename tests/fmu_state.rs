@@ -9,8 +9,8 @@ use std::ffi::c_char;
 use common::{vr, Fmu};
 use ev_propulsion::fmi2::types::*;
 use ev_propulsion::fmi2::*;
-use ev_propulsion::model::generated::VARIABLES;
-use ev_propulsion::model::vars::{Causality, VarType};
+use ev_propulsion::fmu::generated::VARIABLES;
+use ev_propulsion::fmu::table::{Causality, VarType};
 
 /// An initialized AWD 2x2 instance with slip control, vectoring and the active split on.
 fn init() -> Fmu {

@@ -39,9 +39,10 @@ use proptest::test_runner::{Config, RngAlgorithm, TestCaseError, TestError, Test
 
 use ev_propulsion::fmi2::types::*;
 use ev_propulsion::fmi2::*;
-use ev_propulsion::model::generated::{self as g, GUID, LOG_CATEGORIES, N_VARS, VARIABLES};
-use ev_propulsion::model::params::SHIPPED_FILES;
-use ev_propulsion::model::vars::{Causality, VarType, Variability, Vars};
+use ev_propulsion::fmu::generated::{self as g, GUID, LOG_CATEGORIES, N_VARS, VARIABLES};
+use ev_propulsion::fmu::params::SHIPPED_FILES;
+use ev_propulsion::fmu::table::{Causality, VarType, Variability};
+use ev_propulsion::model::Vars;
 
 const OK: Fmi2Status = FMI2_OK;
 const WARN: Fmi2Status = FMI2_WARNING;
@@ -409,7 +410,7 @@ fn start_value(v: &Vars, i: usize) -> Option<f64> {
 
 impl Ref {
     fn fresh() -> Ref {
-        let v = Vars::with_start_values();
+        let v = ev_propulsion::fmu::start_values();
         Ref {
             st: St::Instantiated,
             start: 0.0,
@@ -1486,7 +1487,7 @@ fn real_value(i: Option<usize>) -> BoxedStrategy<f64> {
     let Some(i) = i else { return prop_oneof![odd, any::<f64>()].boxed() };
     let info = &VARIABLES[i];
     let (lo, hi) = (info.min.unwrap_or(-1e4), info.max.unwrap_or(1e4));
-    let start = start_value(&Vars::with_start_values(), i).unwrap_or(0.0);
+    let start = start_value(&ev_propulsion::fmu::start_values(), i).unwrap_or(0.0);
     prop_oneof![
         6 => (0.0..=1.0f64).prop_map(move |u| lo + u * (hi - lo)),
         3 => Just(start),
@@ -1505,7 +1506,7 @@ fn int_value(i: Option<usize>) -> BoxedStrategy<i32> {
     let Some(i) = i else { return prop_oneof![odd, any::<i32>()].boxed() };
     let info = &VARIABLES[i];
     let (lo, hi) = (info.min.unwrap_or(-10.0) as i32, info.max.unwrap_or(10.0) as i32);
-    let start = start_value(&Vars::with_start_values(), i).unwrap_or(0.0) as i32;
+    let start = start_value(&ev_propulsion::fmu::start_values(), i).unwrap_or(0.0) as i32;
     prop_oneof![6 => lo..=hi, 2 => Just(start), 1 => Just(lo - 1), 1 => Just(hi + 1), 1 => odd, 1 => any::<i32>()]
         .boxed()
 }

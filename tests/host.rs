@@ -6,8 +6,9 @@ use fmi::fmi2::instance::{CoSimulation, Common};
 use fmi::import;
 use fmi::traits::FmiImport;
 
-use ev_propulsion::model::generated::VARIABLES;
-use ev_propulsion::model::{params, Model};
+use ev_propulsion::fmu::generated::VARIABLES;
+use ev_propulsion::fmu::params;
+use ev_propulsion::model::Model;
 
 fn fmu_path() -> std::path::PathBuf {
     let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/fmu/EvPropulsion.fmu");
@@ -38,7 +39,7 @@ fn inputs(t: f64) -> ([f64; 4], [f64; 4]) {
 fn packaged_fmu_matches_in_process_model() {
     let imp: Fmi2Import = import::from_path(fmu_path()).expect("load fmu");
     assert_eq!(imp.model_description().fmi_version, "2.0");
-    assert_eq!(imp.model_description().guid, ev_propulsion::model::generated::GUID);
+    assert_eq!(imp.model_description().guid, ev_propulsion::fmu::generated::GUID);
     let mut inst = imp.instantiate_cs("host", false, true).expect("instantiate");
     inst.setup_experiment(None, 0.0, Some(3.0)).unwrap();
     inst.set_string(&[vr("ParamsFile")], &[std::ffi::CString::new("trimotor_1f2r.toml").unwrap()]).unwrap();

@@ -1,7 +1,7 @@
 //! The controller chain in the in-process model: pedal → throttle map → availability → split →
 //! distribution → powertrain, including the report's section 5.1.1 maneuver.
 
-use ev_propulsion::model::params::shipped;
+use ev_propulsion::fmu::params::shipped;
 use ev_propulsion::model::{Model, Vars};
 
 const R: f64 = 0.344;
@@ -188,5 +188,5 @@ fn active_split_fills_the_rear_first() {
 #[test]
 fn variable_reference_is_current() {
     let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/VARIABLES.md")).unwrap();
-    assert!(doc == ev_propulsion::model::VARIABLES_MD, "docs/VARIABLES.md is stale: run `make docs`");
+    assert!(doc == ev_propulsion::fmu::VARIABLES_MD, "docs/VARIABLES.md is stale: run `make docs`");
 }

@@ -12,10 +12,11 @@ use std::path::PathBuf;
 
 use super::types::*;
 use crate::fmu::files;
-use crate::model::generated::{self as g, LOG_CATEGORIES, N_VARS, VARIABLES};
-use crate::model::vars::{Causality, VarInfo, VarType, Variability, Vars};
+use crate::fmu::generated::{self as g, LOG_CATEGORIES, N_VARS, VARIABLES};
+use crate::fmu::table::{Causality, VarInfo, VarType, Variability};
+use crate::fmu::{params, state};
 use crate::model::Model;
-use crate::model::{params, state};
+use crate::model::Vars;
 
 /// FMI 2.0 co-simulation states (Reference-FMUs naming).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -119,7 +120,7 @@ pub type R = Result<Fmi2Status, Failed>;
 
 impl Instance {
     pub fn new(name: &CStr, callbacks: Fmi2CallbackFunctions, resources: Option<PathBuf>, logging_on: bool) -> Self {
-        let vars = Vars::with_start_values();
+        let vars = crate::fmu::start_values();
         Instance {
             magic: MAGIC,
             name: name.to_owned(),
@@ -275,7 +276,7 @@ impl Instance {
     }
 
     pub fn reset(&mut self) -> R {
-        self.vars = Vars::with_start_values();
+        self.vars = crate::fmu::start_values();
         self.host_set = [false; N_VARS];
         self.model = None;
         self.start_time = 0.0;
@@ -588,9 +589,9 @@ impl Instance {
     }
 
     /// The whole instance as bytes (FMU state): the FMI state, the host-set and warned flags, the
-    /// start time, every variable and the model's dynamic state (`model::state`).
+    /// start time, every variable and the model's dynamic state (`crate::fmu::state`).
     pub fn save_state(&self) -> Vec<u8> {
-        let mut h = state::Writer::default();
+        let mut h = crate::model::snapshot::Writer::default();
         h.u32(self.state as u32);
         h.f64(self.start_time);
         h.u8(self.outputs_dirty as u8);
@@ -604,7 +605,7 @@ impl Instance {
     /// same FMU). Checked completely before anything changes.
     pub fn restore_state(&mut self, bytes: &[u8]) -> R {
         let parsed = state::deserialize(bytes).and_then(|r| {
-            let mut h = state::Reader::new(r.header);
+            let mut h = crate::model::snapshot::Reader::new(r.header);
             let st = match h.u32()? {
                 x if x == State::Instantiated as u32 => State::Instantiated,
                 x if x == State::InitializationMode as u32 => State::InitializationMode,

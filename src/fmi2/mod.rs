@@ -5,7 +5,7 @@
 //!
 //! Functions this FMU does not support (directional derivatives, input derivatives, asynchronous
 //! steps) return `fmi2Error` with a logged reason; modelDescription.xml flags them false.
-//! FMU states are the serialized instance (`model::state`): get/set/serialize all work.
+//! FMU states are the serialized instance (`crate::fmu::state`): get/set/serialize all work.
 
 #![allow(clippy::missing_safety_doc)]
 
@@ -19,7 +19,7 @@ use std::path::PathBuf;
 use instance::{mask, Failed, Instance, State, MAGIC, R};
 use types::*;
 
-use crate::model::generated::GUID;
+use crate::fmu::generated::GUID;
 
 fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
     if let Some(s) = p.downcast_ref::<&str>() {
@@ -597,7 +597,7 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
                 return Err(i.error(format_args!("fmi2DeSerializeFMUstate: FMUstate is NULL")));
             }
             // check it all now, so a bad buffer fails here and not at fmi2SetFMUstate
-            if let Err(e) = crate::model::state::deserialize(data) {
+            if let Err(e) = crate::fmu::state::deserialize(data) {
                 return Err(i.error(format_args!("fmi2DeSerializeFMUstate: {e}")));
             }
             // FMI 2.0: *FMUstate is NULL (allocate) or a previous state of ours (reuse it)

@@ -9,8 +9,8 @@
 
 use super::mcu::availability::{driven_wheel_speed_radps, torque_availability};
 use super::mcu::throttle_map::{DrivingMode, ThrottleMaps};
-use super::params;
 use super::powertrain::Powertrain;
+use super::snapshot::{Reader, Snapshot, Writer};
 use super::torque::arbitration::Arbitration;
 use super::torque::distribution::distribute;
 use super::torque::reference_speed::{reference_speeds, BodyMotion, Geometry, RefSpeedMode};
@@ -59,13 +59,13 @@ pub const TIME_TOLERANCE: f64 = 1e-6;
 pub struct Model {
     pub vars: Vars,
     pub powertrain: Powertrain,
-    pub(crate) t0: f64,
+    t0: f64,
     /// index of the next grid tick to run
-    pub(crate) next_tick: u64,
+    next_tick: u64,
     /// FMU time (end of the last step)
-    pub(crate) t: f64,
+    t: f64,
     /// true while `t` is exactly a grid time whose tick already ran
-    pub(crate) on_grid: bool,
+    on_grid: bool,
     /// throttle maps, built once from the fixed map parameters
     pub maps: ThrottleMaps,
     /// the last valid driving mode
@@ -82,7 +82,7 @@ impl Model {
     /// Validates the parameters and builds the model at time `t0`, every drive unit in
     /// equilibrium with the wheel speeds in `vars.inputs`.
     pub fn new(vars: Vars, t0: f64) -> Result<Self, String> {
-        params::validate(&vars)?;
+        vars.params.validate()?;
         let powertrain = Powertrain::new(&vars.params, &vars.inputs.wheel_speed);
         let maps = ThrottleMaps::new(&vars.params.mcu)?;
         let mode = DrivingMode::from_i32(vars.inputs.driving_mode).unwrap_or(DrivingMode::Eco);
@@ -106,6 +106,11 @@ impl Model {
     /// FMU time, s.
     pub fn time(&self) -> f64 {
         self.t
+    }
+
+    /// The time the model was built at, s (the origin of the control grid).
+    pub fn start_time(&self) -> f64 {
+        self.t0
     }
 
     /// Recomputes the outputs from the state and the current inputs (the wheel drive torques
@@ -290,10 +295,39 @@ impl Model {
     }
 }
 
+/// The clock (the grid origin `t0` is not part of it: a restore builds the model at `t0` first),
+/// the driving mode, then the blocks: powertrain, slip control, arbitration, yaw control. The
+/// throttle maps and discretizations are rebuilt from the parameters.
+impl Snapshot for Model {
+    fn save(&self, w: &mut Writer) {
+        w.u64(self.next_tick);
+        w.f64(self.t);
+        w.u8(self.on_grid as u8);
+        w.u32(self.mode as u32);
+        self.powertrain.save(w);
+        self.slip_control.save(w);
+        self.arbitration.save(w);
+        self.yaw_control.save(w);
+    }
+
+    fn restore(&mut self, r: &mut Reader) -> Result<(), String> {
+        self.next_tick = r.u64()?;
+        self.t = r.f64()?;
+        self.on_grid = r.bool()?;
+        self.mode = DrivingMode::from_i32(r.u32()? as i32).ok_or("state has an invalid driving mode")?;
+        self.powertrain.restore(r)?;
+        self.slip_control.restore(r)?;
+        self.arbitration.restore(r)?;
+        self.yaw_control.restore(r)?;
+        self.refresh_outputs();
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::params::shipped;
+    use crate::fmu::params::shipped;
 
     fn model(layout: &str) -> Model {
         let mut v = shipped(layout).unwrap();

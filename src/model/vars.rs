@@ -1,93 +1,6 @@
-//! The FMI-visible variables of the model, grouped as the host sees them. The generated dispatch
-//! (`model::generated`) reads and writes these fields by value reference.
-
-/// FMI base type of a variable.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum VarType {
-    Real,
-    Integer,
-    Boolean,
-    String,
-}
-
-/// FMI causality (only the ones this FMU uses).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Causality {
-    Input,
-    Output,
-    Parameter,
-}
-
-/// FMI variability (only the ones this FMU uses).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Variability {
-    Continuous,
-    Discrete,
-    Fixed,
-    Tunable,
-}
-
-/// Metadata of one variable, as declared in modelDescription.xml.
-#[derive(Debug)]
-pub struct VarInfo {
-    pub name: &'static str,
-    pub vr: u32,
-    pub ty: VarType,
-    pub causality: Causality,
-    pub variability: Variability,
-    pub unit: &'static str,
-    pub min: Option<f64>,
-    pub max: Option<f64>,
-}
-
-impl VarInfo {
-    /// Checks a numeric value against the declared type range. The error formats lazily, so a
-    /// rejected value costs no allocation (it is logged through a fixed buffer).
-    pub fn check_range(&'static self, x: f64) -> Result<(), RangeError> {
-        let kind = if !x.is_finite() {
-            RangeKind::NotFinite
-        } else if self.min.is_some_and(|m| x < m) {
-            RangeKind::Below
-        } else if self.max.is_some_and(|m| x > m) {
-            RangeKind::Above
-        } else {
-            return Ok(());
-        };
-        Err(RangeError { info: self, x, kind })
-    }
-}
-
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum RangeKind {
-    NotFinite,
-    Below,
-    Above,
-}
-
-/// A value outside its variable's declared range; the message names the variable.
-#[derive(Clone, Copy, Debug)]
-pub struct RangeError {
-    pub info: &'static VarInfo,
-    pub x: f64,
-    pub kind: RangeKind,
-}
-
-impl std::fmt::Display for RangeError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let (n, x, u) = (self.info.name, self.x, self.info.unit);
-        let u = if u.is_empty() || u == "1" { "" } else { u };
-        let sp = if u.is_empty() { "" } else { " " };
-        match self.kind {
-            RangeKind::NotFinite => write!(f, "{n} = {x} rejected: not a finite number"),
-            RangeKind::Below => {
-                write!(f, "{n} = {x}{sp}{u} is below its minimum {}{sp}{u}", self.info.min.unwrap_or(0.0))
-            }
-            RangeKind::Above => {
-                write!(f, "{n} = {x}{sp}{u} is above its maximum {}{sp}{u}", self.info.max.unwrap_or(0.0))
-            }
-        }
-    }
-}
+//! The model's variables, grouped as the host sees them: parameters, inputs, outputs. The
+//! interface layer (`crate::fmu::generated`) reads and writes these fields by value reference;
+//! the model itself knows nothing of value references or FMI.
 
 /// Vehicle parameters (report table 1). Units in the field docs.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -173,6 +86,50 @@ pub struct Params {
     pub arbitration: crate::model::torque::arbitration::ArbitrationParams,
     pub ref_speed: crate::model::torque::reference_speed::RefSpeedParams,
     pub yaw: crate::model::torque::yaw_control::YawControlParams,
+}
+
+impl Params {
+    /// The rules across parameters (each parameter's own range is the variable table's, checked
+    /// by the interface layer before the model sees it); the message names the first offending
+    /// parameter.
+    pub fn validate(&self) -> Result<(), String> {
+        let p = self;
+        for (axle, a) in [("FrontAxle", &p.front), ("RearAxle", &p.rear)] {
+            if !(0..=2).contains(&a.n_motor) {
+                return Err(format!("PTparams.{axle}.N_motor = {} must be 0, 1 or 2", a.n_motor));
+            }
+            if a.n_motor > 0 {
+                for (name, x) in [
+                    ("Motor.T_max_EM", a.motor.t_max),
+                    ("Motor.P_max_EM", a.motor.p_max),
+                    ("Motor.J_EM", a.motor.j),
+                    ("Motor.Tc_controller", a.motor.tc),
+                    ("Driveshaft.Stiffness", a.shaft.stiffness),
+                    ("Trans_ratio", a.trans_ratio),
+                ] {
+                    if x <= 0.0 {
+                        return Err(format!("PTparams.{axle}.{name} = {x} must be > 0 on an axle with motors"));
+                    }
+                }
+            }
+        }
+        if p.front.n_motor == 0 && p.rear.n_motor == 0 {
+            // Legal (a towed trailer), but almost surely a mistake: the FMU then outputs zero torque.
+            return Err("PTparams.FrontAxle.N_motor and PTparams.RearAxle.N_motor are both 0: no motor at all".into());
+        }
+        p.mcu.validate()?;
+        p.availability.validate()?;
+        p.split.validate()?;
+        p.vectoring.validate()?;
+        p.slip.validate()?;
+        p.arbitration.validate()?;
+        p.ref_speed.validate()?;
+        p.yaw.validate()?;
+        if p.vehicle.wheel_radius <= 0.0 {
+            return Err(format!("VehicleParams.WheelRadius = {} must be > 0", p.vehicle.wheel_radius));
+        }
+        Ok(())
+    }
 }
 
 /// Inputs from the host.
@@ -269,15 +226,6 @@ pub struct Vars {
 }
 
 impl Vars {
-    /// Every input and parameter at its start value.
-    pub fn with_start_values() -> Self {
-        let mut v = Vars::default();
-        super::generated::set_start_values(&mut v);
-        // before the first tick the slip controllers are inactive: the report's −1, not 0
-        v.outputs.slip_control = [crate::model::torque::slip_control::SC_INACTIVE; 4];
-        v
-    }
-
     /// The vehicle parameters in force: the inputs when EXTERNAL_VEH_PARAMS_FLAG is set.
     pub fn vehicle(&self) -> &VehicleParams {
         vehicle_in_force(&self.params, &self.inputs)

@@ -8,9 +8,9 @@ use std::sync::Mutex;
 
 use ev_propulsion::fmi2::types::*;
 use ev_propulsion::fmi2::*;
-use ev_propulsion::model::generated::{GUID, VARIABLES};
-use ev_propulsion::model::params;
-use ev_propulsion::model::vars::VarType;
+use ev_propulsion::fmu::generated::{GUID, VARIABLES};
+use ev_propulsion::fmu::params;
+use ev_propulsion::fmu::table::VarType;
 
 /// One logged message.
 #[derive(Clone, Debug)]

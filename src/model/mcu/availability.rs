@@ -109,7 +109,7 @@ mod tests {
     use super::*;
 
     fn p() -> AvailabilityParams {
-        crate::model::vars::Vars::with_start_values().params.availability
+        crate::fmu::start_values().params.availability
     }
 
     #[test]

@@ -498,7 +498,7 @@ impl ThrottleMaps {
 mod tests {
     /// The shipped defaults (params/default.toml).
     fn defaults() -> MapParams {
-        crate::model::vars::Vars::with_start_values().params.mcu
+        crate::fmu::start_values().params.mcu
     }
     use super::*;
 

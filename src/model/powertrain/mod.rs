@@ -15,6 +15,7 @@ pub mod transmission;
 use axle::Axle;
 use power_limit::MAX_UNITS;
 
+use crate::model::snapshot::{Reader, Snapshot, Writer};
 use crate::model::vars::{AxleParams, Outputs, Params};
 
 /// Output slots of `PT.Motor.<pos>`: F, R (one motor on the axle), FL, FR, RL, RR (two).
@@ -173,10 +174,41 @@ impl Powertrain {
     }
 }
 
+/// The number of drive units, then per unit its state and held command, then the energy.
+impl Snapshot for Powertrain {
+    fn save(&self, w: &mut Writer) {
+        let n: usize = self.axles.iter().map(Axle::n_motor).sum();
+        w.u32(n as u32);
+        for u in self.axles.iter().flat_map(|a| a.units()) {
+            for x in u.x.iter() {
+                w.f64(*x);
+            }
+            w.f64(u.cmd);
+        }
+        w.f64(self.energy);
+    }
+
+    fn restore(&mut self, r: &mut Reader) -> Result<(), String> {
+        let n = r.u32()? as usize;
+        let have: usize = self.axles.iter().map(Axle::n_motor).sum();
+        if n != have {
+            return Err(format!("state has {n} drive units, its parameters give {have}"));
+        }
+        for u in self.axles.iter_mut().flat_map(|a| a.units_mut()) {
+            for x in u.x.iter_mut() {
+                *x = r.f64()?;
+            }
+            u.cmd = r.f64()?;
+        }
+        self.energy = r.f64()?;
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::params::shipped;
+    use crate::fmu::params::shipped;
 
     fn run(layout: &str, req: [f64; 4], w: [f64; 4], ticks: usize) -> Outputs {
         let v = shipped(layout).unwrap();

@@ -38,6 +38,8 @@
 //! * The filter starts at 0 N·m (the drive units start without torque);
 //!   [`Arbitration::reset`] sets another start.
 
+use crate::model::snapshot::{Reader, Snapshot, Writer};
+
 /// Tunable arbitration parameters (report section 3.3.4).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ArbitrationParams {
@@ -169,6 +171,22 @@ impl Arbitration {
             }
         }
         self.y_nm
+    }
+}
+
+/// The four smoothed torques (the cached gains are rebuilt from the parameters).
+impl Snapshot for Arbitration {
+    fn save(&self, w: &mut Writer) {
+        for y in self.y_nm {
+            w.f64(y);
+        }
+    }
+
+    fn restore(&mut self, r: &mut Reader) -> Result<(), String> {
+        for y in self.y_nm.iter_mut() {
+            *y = r.f64()?;
+        }
+        Ok(())
     }
 }
 

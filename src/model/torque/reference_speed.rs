@@ -134,7 +134,7 @@ mod tests {
 
     /// CommonRoad parameter set 2 (params/default.toml).
     fn geometry() -> Geometry {
-        let v = crate::model::vars::Vars::with_start_values().params.vehicle;
+        let v = crate::fmu::start_values().params.vehicle;
         Geometry {
             wheelbase_m: v.wheelbase,
             mass_f2r: v.mass_f2r,

@@ -78,6 +78,8 @@
 //! * `SC_active = false` outputs −1 everywhere and resets every controller.
 //!   NaN slips and requests count as 0 (no engagement).
 
+use crate::model::snapshot::{Reader, Snapshot, Writer};
+
 /// The report's "no output" value of the slip controller (`TM.SlipControl.*`).
 pub const SC_INACTIVE: f64 = -1.0;
 
@@ -217,17 +219,6 @@ pub struct SlipPid {
 }
 
 impl SlipPid {
-    /// The whole state, for FMU state save/restore: (engaged, braking, integral N·m, previous
-    /// slip).
-    pub fn state(&self) -> (bool, bool, f64, Option<f64>) {
-        (self.engaged, self.braking, self.integral_nm, self.prev_slip)
-    }
-
-    /// Restores a state taken with [`SlipPid::state`].
-    pub fn set_state(&mut self, (engaged, braking, integral_nm, prev_slip): (bool, bool, f64, Option<f64>)) {
-        *self = SlipPid { engaged, braking, integral_nm, prev_slip };
-    }
-
     /// Whether the controller works on braking slip (regeneration).
     pub fn is_braking(&self) -> bool {
         self.braking
@@ -364,11 +355,6 @@ impl SlipControl {
         &self.pid
     }
 
-    /// Mutable controller states (FMU state restore).
-    pub fn pids_mut(&mut self) -> &mut [SlipPid; 4] {
-        &mut self.pid
-    }
-
     /// All controllers back to inactive.
     pub fn reset(&mut self) {
         self.pid.iter_mut().for_each(SlipPid::reset);
@@ -467,6 +453,30 @@ fn wheel(pid: &mut SlipPid, w: &WheelSlip, dt_s: f64, params: &SlipControlParams
     }
 }
 
+/// Per wheel: a flag byte (bit 0 engaged, bit 1 braking), the integral, the previous slip.
+impl Snapshot for SlipControl {
+    fn save(&self, w: &mut Writer) {
+        for p in &self.pid {
+            w.u8(p.engaged as u8 | (p.braking as u8) << 1);
+            w.f64(p.integral_nm);
+            w.option_f64(p.prev_slip);
+        }
+    }
+
+    fn restore(&mut self, r: &mut Reader) -> Result<(), String> {
+        for p in self.pid.iter_mut() {
+            let flags = r.u8()?;
+            if flags > 3 {
+                return Err(format!("state has an invalid slip-controller flag byte {flags}"));
+            }
+            let integral_nm = r.f64()?;
+            let prev_slip = r.option_f64()?;
+            *p = SlipPid { engaged: flags & 1 != 0, braking: flags & 2 != 0, integral_nm, prev_slip };
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::arbitration::{Arbitration, ArbitrationParams};
@@ -474,7 +484,7 @@ mod tests {
 
     /// The shipped defaults (params/default.toml) with slip control switched on.
     fn report_params() -> SlipControlParams {
-        let p = crate::model::vars::Vars::with_start_values().params.slip;
+        let p = crate::fmu::start_values().params.slip;
         assert_eq!(p.max_slip_error, 0.06, "report 3.3.3");
         SlipControlParams { sc_active: true, ..p }
     }
@@ -887,7 +897,7 @@ mod tests {
     /// the braking slip stays near `SC.RegenSlipThreshold`.
     #[test]
     fn braking_slip_control_keeps_a_regenerating_wheel_on_ice_from_locking() {
-        let arb = crate::model::vars::Vars::with_start_values().params.arbitration;
+        let arb = crate::fmu::start_values().params.arbitration;
         let on = SlipControlParams { sc_regen_active: true, ..report_params() };
         let off = SlipControlParams { sc_regen_active: false, ..on.clone() };
         let c = Case {

@@ -311,15 +311,14 @@ mod tests {
 
     #[test]
     fn validate_ratio() {
-        assert!(crate::model::vars::Vars::with_start_values().params.split.validate().is_ok());
-        let bad =
-            SplitParams { t_split_f2r_passive: 1.2, ..crate::model::vars::Vars::with_start_values().params.split };
+        assert!(crate::fmu::start_values().params.split.validate().is_ok());
+        let bad = SplitParams { t_split_f2r_passive: 1.2, ..crate::fmu::start_values().params.split };
         assert_eq!(bad.validate().unwrap_err(), "T_split_F2R_passive must be in [0,1], got 1.2");
     }
 
     /// CommonRoad parameter set 2 (params/default.toml).
     fn cr2() -> AxleLoad {
-        let v = crate::model::vars::Vars::with_start_values().params.vehicle;
+        let v = crate::fmu::start_values().params.vehicle;
         AxleLoad {
             mass_kg: v.mass,
             wheel_radius_m: v.wheel_radius,

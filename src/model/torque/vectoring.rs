@@ -231,7 +231,7 @@ mod tests {
 
     /// The shipped defaults (params/default.toml) with torque vectoring switched on.
     fn report_params() -> VectoringParams {
-        let p = crate::model::vars::Vars::with_start_values().params.vectoring;
+        let p = crate::fmu::start_values().params.vectoring;
         // the report's dead bands and saturation are the defaults
         assert_eq!(p.swa_dead_band_rad, 11f64.to_radians());
         assert_eq!(p.swa_saturation_rad, 70f64.to_radians());
@@ -241,7 +241,7 @@ mod tests {
 
     /// `Steering_ratio`, `Max_steering_angle`, `MaxSpeed` of `params/default.toml`.
     fn default_scale() -> VectoringScale {
-        let p = crate::model::vars::Vars::with_start_values().params;
+        let p = crate::fmu::start_values().params;
         VectoringScale {
             steering_ratio: p.vehicle.steering_ratio,
             max_steering_angle_rad: p.vehicle.max_steering_angle,

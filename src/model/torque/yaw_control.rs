@@ -46,6 +46,7 @@
 //! slip control, which stays in charge of each wheel (traction and braking slip).
 
 use super::split::G;
+use crate::model::snapshot::{Reader, Snapshot, Writer};
 
 /// Tunable closed-loop parameters.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -186,14 +187,9 @@ pub struct YawControl {
 }
 
 impl YawControl {
-    /// The whole state, for FMU state save/restore: (integral N·m, previous reference).
-    pub fn state(&self) -> (f64, Option<f64>) {
-        (self.integral_nm, self.prev_ref)
-    }
-
-    /// Restores a state taken with [`YawControl::state`].
-    pub fn set_state(&mut self, (integral_nm, prev_ref): (f64, Option<f64>)) {
-        *self = YawControl { integral_nm, prev_ref };
+    /// Integral part of the moment [N·m].
+    pub fn integral_nm(&self) -> f64 {
+        self.integral_nm
     }
 
     /// One tick of `dt_s`: the moment and the shift per axle for the distributed wheel torques
@@ -298,6 +294,20 @@ impl YawControl {
     }
 }
 
+/// The integral, then the previous reference.
+impl Snapshot for YawControl {
+    fn save(&self, w: &mut Writer) {
+        w.f64(self.integral_nm);
+        w.option_f64(self.prev_ref);
+    }
+
+    fn restore(&mut self, r: &mut Reader) -> Result<(), String> {
+        self.integral_nm = r.f64()?;
+        self.prev_ref = r.option_f64()?;
+        Ok(())
+    }
+}
+
 /// Adds the shifts to the wheel torques (FL, FR, RL, RR): the right wheel +d, the left −d.
 pub fn apply_shift(torque_nm: &mut [f64; 4], shift_nm: [f64; 2]) {
     for (a, d) in shift_nm.iter().enumerate() {
@@ -312,7 +322,7 @@ mod tests {
 
     /// The shipped gains, the reference without its lag (tested on its own below).
     fn params() -> YawControlParams {
-        let p = crate::model::vars::Vars::with_start_values().params.yaw;
+        let p = crate::fmu::start_values().params.yaw;
         YawControlParams { closed_loop: true, ref_time_constant_s: 0.0, ..p }
     }
 

@@ -6,7 +6,8 @@
 //! the key and the file.
 
 use super::generated::{self as g, VARIABLES};
-use super::vars::{Causality, VarType, Vars};
+use super::table::{Causality, VarType};
+use crate::model::Vars;
 
 /// Index into [`VARIABLES`] of the variable named `name`.
 pub fn find(name: &str) -> Option<usize> {
@@ -119,42 +120,7 @@ pub fn validate(vars: &Vars) -> Result<(), String> {
             _ => {}
         }
     }
-    let p = &vars.params;
-    for (axle, a) in [("FrontAxle", &p.front), ("RearAxle", &p.rear)] {
-        if !(0..=2).contains(&a.n_motor) {
-            return Err(format!("PTparams.{axle}.N_motor = {} must be 0, 1 or 2", a.n_motor));
-        }
-        if a.n_motor > 0 {
-            for (name, x) in [
-                ("Motor.T_max_EM", a.motor.t_max),
-                ("Motor.P_max_EM", a.motor.p_max),
-                ("Motor.J_EM", a.motor.j),
-                ("Motor.Tc_controller", a.motor.tc),
-                ("Driveshaft.Stiffness", a.shaft.stiffness),
-                ("Trans_ratio", a.trans_ratio),
-            ] {
-                if x <= 0.0 {
-                    return Err(format!("PTparams.{axle}.{name} = {x} must be > 0 on an axle with motors"));
-                }
-            }
-        }
-    }
-    if p.front.n_motor == 0 && p.rear.n_motor == 0 {
-        // Legal (a towed trailer), but almost surely a mistake: the FMU then outputs zero torque.
-        return Err("PTparams.FrontAxle.N_motor and PTparams.RearAxle.N_motor are both 0: no motor at all".into());
-    }
-    p.mcu.validate()?;
-    p.availability.validate()?;
-    p.split.validate()?;
-    p.vectoring.validate()?;
-    p.slip.validate()?;
-    p.arbitration.validate()?;
-    p.ref_speed.validate()?;
-    p.yaw.validate()?;
-    if p.vehicle.wheel_radius <= 0.0 {
-        return Err(format!("VehicleParams.WheelRadius = {} must be > 0", p.vehicle.wheel_radius));
-    }
-    Ok(())
+    vars.params.validate()
 }
 
 /// The parameter files shipped in the FMU's `resources/params/` (name, content), embedded so the
@@ -173,7 +139,7 @@ pub const SHIPPED_FILES: [(&str, &str); 6] = [
 /// so applying two files one after the other gives the second file over the defaults.
 /// Atomic: on error `vars` is unchanged.
 pub fn apply_file(vars: &mut Vars, keep: &[bool], text: &str, origin: &str) -> Result<(), String> {
-    let mut fresh = Vars::with_start_values();
+    let mut fresh = super::start_values();
     apply_toml(&mut fresh, text, origin)?;
     for (i, info) in VARIABLES.iter().enumerate() {
         if info.causality == Causality::Parameter && info.name != "ParamsFile" && !keep[i] {
@@ -190,7 +156,7 @@ pub fn shipped(name: &str) -> Result<Vars, String> {
         .find(|(n, _)| *n == name)
         .map(|(_, t)| *t)
         .ok_or_else(|| format!("no shipped parameter file {name}"))?;
-    let mut v = Vars::with_start_values();
+    let mut v = super::start_values();
     apply_file(&mut v, &[false; g::N_VARS], text, name)?;
     v.params_file = name.to_owned();
     Ok(v)
@@ -203,7 +169,7 @@ mod tests {
     #[test]
     fn default_file_equals_builtin_defaults() {
         let v = shipped("default.toml").unwrap();
-        let mut d = Vars::with_start_values();
+        let mut d = crate::fmu::start_values();
         d.params_file = "default.toml".into();
         assert_eq!(v, d);
         validate(&v).unwrap();
@@ -221,14 +187,14 @@ mod tests {
 
     #[test]
     fn unknown_key_is_named() {
-        let mut v = Vars::with_start_values();
+        let mut v = crate::fmu::start_values();
         let e = apply_toml(&mut v, "[PTparams.RearAxle.Motor]\nT_max = 3.0\n", "x.toml").unwrap_err();
         assert_eq!(e, "x.toml: unknown parameter PTparams.RearAxle.Motor.T_max");
     }
 
     #[test]
     fn wrong_type_is_named() {
-        let mut v = Vars::with_start_values();
+        let mut v = crate::fmu::start_values();
         let e = apply_toml(&mut v, "[PTparams.RearAxle]\nN_motor = 1.5\n", "x.toml").unwrap_err();
         assert!(e.contains("PTparams.RearAxle.N_motor must be an integer"), "{e}");
         let e = apply_toml(&mut v, "EXTERNAL_VEH_PARAMS_FLAG = 1\n", "x.toml").unwrap_err();
@@ -237,7 +203,7 @@ mod tests {
 
     #[test]
     fn out_of_range_is_named() {
-        let mut v = Vars::with_start_values();
+        let mut v = crate::fmu::start_values();
         let e = apply_toml(&mut v, "[PTparams.FrontAxle]\nN_motor = 3\n", "x.toml").unwrap_err();
         assert!(e.contains("PTparams.FrontAxle.N_motor = 3 is above its maximum 2"), "{e}");
         let e = apply_toml(&mut v, "[PTparams.FrontAxle.Motor]\nJ_EM = -0.1\n", "x.toml").unwrap_err();
@@ -248,7 +214,7 @@ mod tests {
 
     #[test]
     fn file_is_atomic_and_keeps_host_values() {
-        let mut v = Vars::with_start_values();
+        let mut v = crate::fmu::start_values();
         let mut keep = [false; g::N_VARS];
         let i = find("PTparams.RearAxle.N_motor").unwrap();
         v.params.rear.n_motor = 2;
@@ -263,7 +229,7 @@ mod tests {
 
     #[test]
     fn validation_rejects_no_motor() {
-        let mut v = Vars::with_start_values();
+        let mut v = crate::fmu::start_values();
         v.params.front.n_motor = 0;
         v.params.rear.n_motor = 0;
         assert!(validate(&v).unwrap_err().contains("no motor"));
@@ -271,7 +237,7 @@ mod tests {
 
     #[test]
     fn a_toml_syntax_error_quotes_one_line_cut_to_200_characters() {
-        let mut v = Vars::with_start_values();
+        let mut v = crate::fmu::start_values();
         let long = format!("Ts_control = 0.001\nSC_p = 5000 {}\nSC_i = 1\n", "x".repeat(100_000));
         let e = apply_toml(&mut v, &long, "big.toml").unwrap_err();
         assert!(e.starts_with("big.toml: not valid TOML at line 2, column "), "{e}");

@@ -10,79 +10,13 @@
 //! is rejected with a message, never trusted.
 
 use super::generated::{self as g, GUID, N_VARS, VARIABLES};
-use super::mcu::throttle_map::DrivingMode;
-use super::sim::Model;
-use super::vars::{VarType, Vars};
+use super::table::VarType;
+use crate::model::snapshot::{Reader, Snapshot, Writer};
+use crate::model::{Model, Vars};
 
 /// Bumped whenever the layout changes; older states are rejected with a clear message.
 pub const FORMAT_VERSION: u32 = 2;
 const MAGIC: &[u8; 4] = b"EVPS";
-
-/// Appends values to a byte buffer.
-#[derive(Default)]
-pub struct Writer {
-    pub buf: Vec<u8>,
-}
-
-impl Writer {
-    pub fn u8(&mut self, x: u8) {
-        self.buf.push(x);
-    }
-    pub fn u32(&mut self, x: u32) {
-        self.buf.extend_from_slice(&x.to_le_bytes());
-    }
-    pub fn u64(&mut self, x: u64) {
-        self.buf.extend_from_slice(&x.to_le_bytes());
-    }
-    pub fn f64(&mut self, x: f64) {
-        self.u64(x.to_bits());
-    }
-    pub fn bytes(&mut self, b: &[u8]) {
-        self.u32(b.len() as u32);
-        self.buf.extend_from_slice(b);
-    }
-}
-
-/// Reads values back; every read is bounds-checked.
-pub struct Reader<'a> {
-    buf: &'a [u8],
-    pos: usize,
-}
-
-impl<'a> Reader<'a> {
-    pub fn new(buf: &'a [u8]) -> Self {
-        Reader { buf, pos: 0 }
-    }
-    fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
-        let end = self.pos.checked_add(n).filter(|e| *e <= self.buf.len()).ok_or("state is truncated")?;
-        let s = &self.buf[self.pos..end];
-        self.pos = end;
-        Ok(s)
-    }
-    pub fn u8(&mut self) -> Result<u8, String> {
-        Ok(self.take(1)?[0])
-    }
-    pub fn u32(&mut self) -> Result<u32, String> {
-        Ok(u32::from_le_bytes(self.take(4)?.try_into().unwrap()))
-    }
-    pub fn u64(&mut self) -> Result<u64, String> {
-        Ok(u64::from_le_bytes(self.take(8)?.try_into().unwrap()))
-    }
-    pub fn f64(&mut self) -> Result<f64, String> {
-        Ok(f64::from_bits(self.u64()?))
-    }
-    pub fn bool(&mut self) -> Result<bool, String> {
-        match self.u8()? {
-            0 => Ok(false),
-            1 => Ok(true),
-            b => Err(format!("state has an invalid boolean byte {b}")),
-        }
-    }
-    pub fn bytes(&mut self) -> Result<&'a [u8], String> {
-        let n = self.u32()? as usize;
-        self.take(n)
-    }
-}
 
 fn fnv1a(b: &[u8]) -> u64 {
     b.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, x| (h ^ *x as u64).wrapping_mul(0x0000_0100_0000_01b3))
@@ -117,7 +51,7 @@ fn read_vars(r: &mut Reader) -> Result<Vars, String> {
     if n != N_VARS {
         return Err(format!("state has {n} variables, this FMU {N_VARS}"));
     }
-    let mut v = Vars::with_start_values();
+    let mut v = super::start_values();
     for (i, info) in VARIABLES.iter().enumerate() {
         let tag = r.u8()?;
         let want = match info.ty {
@@ -143,78 +77,15 @@ fn read_vars(r: &mut Reader) -> Result<Vars, String> {
 }
 
 fn write_model(w: &mut Writer, m: &Model) {
-    w.f64(m.t0);
-    w.u64(m.next_tick);
-    w.f64(m.t);
-    w.u8(m.on_grid as u8);
-    w.u32(m.mode as u32);
-    let units: Vec<_> = m.powertrain.axles.iter().flat_map(|a| a.units()).collect();
-    w.u32(units.len() as u32);
-    for u in units {
-        for x in u.x.iter() {
-            w.f64(*x);
-        }
-        w.f64(u.cmd);
-    }
-    w.f64(m.powertrain.energy);
-    for pid in m.slip_control.pids() {
-        let (engaged, braking, integral, prev) = pid.state();
-        w.u8(engaged as u8 | (braking as u8) << 1);
-        w.f64(integral);
-        w.u8(prev.is_some() as u8);
-        w.f64(prev.unwrap_or(0.0));
-    }
-    for y in m.arbitration.output() {
-        w.f64(y);
-    }
-    let (integral, prev_ref) = m.yaw_control.state();
-    w.f64(integral);
-    w.u8(prev_ref.is_some() as u8);
-    w.f64(prev_ref.unwrap_or(0.0));
+    w.f64(m.start_time());
+    m.save(w);
 }
 
 fn read_model(r: &mut Reader, vars: Vars) -> Result<Model, String> {
     let t0 = r.f64()?;
     // rebuild what follows from the parameters (validated again), then overwrite the dynamics
     let mut m = Model::new(vars, t0)?;
-    m.next_tick = r.u64()?;
-    m.t = r.f64()?;
-    m.on_grid = r.bool()?;
-    m.mode = DrivingMode::from_i32(r.u32()? as i32).ok_or("state has an invalid driving mode")?;
-    let n = r.u32()? as usize;
-    let have: usize = m.powertrain.axles.iter().map(|a| a.n_motor()).sum();
-    if n != have {
-        return Err(format!("state has {n} drive units, its parameters give {have}"));
-    }
-    for axle in m.powertrain.axles.iter_mut() {
-        for u in axle.units_mut() {
-            for k in 0..u.x.len() {
-                u.x[k] = r.f64()?;
-            }
-            u.cmd = r.f64()?;
-        }
-    }
-    m.powertrain.energy = r.f64()?;
-    for pid in m.slip_control.pids_mut() {
-        let flags = r.u8()?;
-        if flags > 3 {
-            return Err(format!("state has an invalid slip-controller flag byte {flags}"));
-        }
-        let integral = r.f64()?;
-        let has_prev = r.bool()?;
-        let prev = r.f64()?;
-        pid.set_state((flags & 1 != 0, flags & 2 != 0, integral, has_prev.then_some(prev)));
-    }
-    let mut y = [0.0; 4];
-    for v in &mut y {
-        *v = r.f64()?;
-    }
-    m.arbitration.reset(y);
-    let integral = r.f64()?;
-    let has_prev = r.bool()?;
-    let prev_ref = r.f64()?;
-    m.yaw_control.set_state((integral, has_prev.then_some(prev_ref)));
-    m.refresh_outputs();
+    m.restore(r)?;
     Ok(m)
 }
 
@@ -267,7 +138,7 @@ pub fn deserialize(bytes: &[u8]) -> Result<Restored<'_>, String> {
     let header = r.bytes()?;
     let vars = read_vars(&mut r)?;
     let model = if r.bool()? { Some(read_model(&mut r, vars.clone())?) } else { None };
-    if r.pos != body.len() - 4 {
+    if r.position() != body.len() - 4 {
         return Err("FMU state has trailing bytes".into());
     }
     Ok(Restored { header, vars, model })
@@ -276,7 +147,7 @@ pub fn deserialize(bytes: &[u8]) -> Result<Restored<'_>, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::params::shipped;
+    use crate::fmu::params::shipped;
 
     fn running() -> Model {
         let mut v = shipped("awd_2x2.toml").unwrap();
@@ -303,7 +174,7 @@ mod tests {
         assert_eq!(r.header, b"hdr");
         let mut b = r.model.unwrap();
         assert!(a.slip_control.pids()[2].is_engaged(), "the saved state has a live slip controller");
-        assert!(a.yaw_control.state().0 != 0.0, "and a live yaw-moment integral");
+        assert!(a.yaw_control.integral_nm() != 0.0, "and a live yaw-moment integral");
         for _ in 0..500 {
             a.do_step(a.time(), 1e-3).unwrap();
             b.do_step(b.time(), 1e-3).unwrap();

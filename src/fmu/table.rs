@@ -1,0 +1,90 @@
+//! The metadata of the FMU's variables as declared in modelDescription.xml (type, causality,
+//! variability, unit, range), and the range check every set goes through.
+
+/// FMI base type of a variable.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VarType {
+    Real,
+    Integer,
+    Boolean,
+    String,
+}
+
+/// FMI causality (only the ones this FMU uses).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Causality {
+    Input,
+    Output,
+    Parameter,
+}
+
+/// FMI variability (only the ones this FMU uses).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Variability {
+    Continuous,
+    Discrete,
+    Fixed,
+    Tunable,
+}
+
+/// Metadata of one variable, as declared in modelDescription.xml.
+#[derive(Debug)]
+pub struct VarInfo {
+    pub name: &'static str,
+    pub vr: u32,
+    pub ty: VarType,
+    pub causality: Causality,
+    pub variability: Variability,
+    pub unit: &'static str,
+    pub min: Option<f64>,
+    pub max: Option<f64>,
+}
+
+impl VarInfo {
+    /// Checks a numeric value against the declared type range. The error formats lazily, so a
+    /// rejected value costs no allocation (it is logged through a fixed buffer).
+    pub fn check_range(&'static self, x: f64) -> Result<(), RangeError> {
+        let kind = if !x.is_finite() {
+            RangeKind::NotFinite
+        } else if self.min.is_some_and(|m| x < m) {
+            RangeKind::Below
+        } else if self.max.is_some_and(|m| x > m) {
+            RangeKind::Above
+        } else {
+            return Ok(());
+        };
+        Err(RangeError { info: self, x, kind })
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RangeKind {
+    NotFinite,
+    Below,
+    Above,
+}
+
+/// A value outside its variable's declared range; the message names the variable.
+#[derive(Clone, Copy, Debug)]
+pub struct RangeError {
+    pub info: &'static VarInfo,
+    pub x: f64,
+    pub kind: RangeKind,
+}
+
+impl std::fmt::Display for RangeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (n, x, u) = (self.info.name, self.x, self.info.unit);
+        let u = if u.is_empty() || u == "1" { "" } else { u };
+        let sp = if u.is_empty() { "" } else { " " };
+        match self.kind {
+            RangeKind::NotFinite => write!(f, "{n} = {x} rejected: not a finite number"),
+            RangeKind::Below => {
+                write!(f, "{n} = {x}{sp}{u} is below its minimum {}{sp}{u}", self.info.min.unwrap_or(0.0))
+            }
+            RangeKind::Above => {
+                write!(f, "{n} = {x}{sp}{u} is above its maximum {}{sp}{u}", self.info.max.unwrap_or(0.0))
+            }
+        }
+    }
+}
