@@ -575,7 +575,7 @@ fn apply(op: &Op, r: &Ref, status: Fmi2Status, obs: &Obs, log_warn: bool) -> Opt
             let (lo, hi) = (info.min.unwrap_or(f64::MIN), info.max.unwrap_or(f64::MAX));
             if !x.is_finite() {
                 Check::Reject
-            } else if x < lo || x > hi {
+            } else if x < lo || x > hi || (info.min_exclusive && x == lo) || (info.max_exclusive && x == hi) {
                 if info.causality == Causality::Input {
                     Check::Clamp(x.clamp(lo, hi))
                 } else {

@@ -9,14 +9,19 @@
 
 #![allow(clippy::missing_safety_doc)]
 
+mod access;
+mod fmu_state;
 pub mod instance;
+mod logger;
+pub mod machine;
 pub mod types;
 
 use std::ffi::{c_char, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 
-use instance::{mask, Failed, Instance, State, MAGIC, R};
+use instance::{Failed, Instance, MAGIC, R};
+use machine::{mask, State};
 use types::*;
 
 use crate::fmu::generated::GUID;

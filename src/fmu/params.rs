@@ -5,6 +5,9 @@
 //! `fmi2Set*` calls, so a key is valid exactly when it is a parameter of the FMU. Every error names
 //! the key and the file.
 
+use std::path::Path;
+
+use super::files;
 use super::generated::{self as g, VARIABLES};
 use super::table::{Causality, VarType};
 use crate::model::Vars;
@@ -12,6 +15,11 @@ use crate::model::Vars;
 /// Index into [`VARIABLES`] of the variable named `name`.
 pub fn find(name: &str) -> Option<usize> {
     VARIABLES.iter().position(|v| v.name == name)
+}
+
+/// Value reference of the variable named `name`.
+pub fn value_reference(name: &str) -> Option<u32> {
+    find(name).map(|i| VARIABLES[i].vr)
 }
 
 /// Applies the TOML text `text` (from `origin`, used in messages) to `vars`.
@@ -134,6 +142,33 @@ pub const SHIPPED_FILES: [(&str, &str); 6] = [
     ("trimotor_1f2r.toml", include_str!("../../params/trimotor_1f2r.toml")),
 ];
 
+/// Reads the parameter file `name` (the value of `ParamsFile`): an absolute path as given,
+/// otherwise a file name in the FMU's `resources/params/` (`resources`, when the host gave a
+/// resource location); a shipped file is also found without one (its embedded copy). Anything
+/// that exists on disk is read through [`files::read_text`] (a regular file of at most 1 MiB,
+/// never blocking; a FIFO there is refused, not passed over for the built-in copy). Returns the
+/// text and where it came from, for messages.
+pub fn read_file(name: &str, resources: Option<&Path>) -> Result<(String, String), String> {
+    let path = Path::new(name);
+    if path.is_absolute() {
+        return files::read_text(path).map(|t| (t, name.to_owned()));
+    }
+    if name.contains("..") || name.contains('/') || name.contains('\\') {
+        return Err(format!("\"{name}\" must be a file name in resources/params/ or an absolute path"));
+    }
+    let on_disk = resources.map(|r| r.join("params").join(name)).filter(|p| p.symlink_metadata().is_ok());
+    if let Some(p) = on_disk {
+        return files::read_text(&p).map(|t| (t, format!("resources/params/{name}")));
+    }
+    match SHIPPED_FILES.iter().find(|(n, _)| *n == name) {
+        Some((_, t)) => Ok(((*t).to_owned(), format!("{name} (built in)"))),
+        None => {
+            let shipped: Vec<&str> = SHIPPED_FILES.iter().map(|(n, _)| *n).collect();
+            Err(format!("no parameter file \"{name}\" in resources/params/ (shipped: {})", shipped.join(", ")))
+        }
+    }
+}
+
 /// Applies the parameter file `text` to `vars`, leaving the variables listed in `keep`
 /// (those the host set explicitly) as they are. All parameters not kept start from their default,
 /// so applying two files one after the other gives the second file over the defaults.
@@ -210,6 +245,41 @@ mod tests {
         assert!(e.contains("PTparams.FrontAxle.Motor.J_EM = -0.1 kg.m2 is below its minimum"), "{e}");
         let e = apply_toml(&mut v, "[VehicleParams]\nWheelRadius = 0.0\n", "x.toml").unwrap_err();
         assert!(e.contains("VehicleParams.WheelRadius = 0 m is below its minimum"), "{e}");
+    }
+
+    /// Each parameter's own range is the table's, checked here and only here (the model's
+    /// validate() has the rules across parameters): an exclusive bound rejects the bound itself,
+    /// and a value set directly in the variables (not through a file) is caught before the
+    /// model is built.
+    #[test]
+    fn the_table_is_the_one_range_gate_with_exclusive_bounds() {
+        let mut v = crate::fmu::start_values();
+        let e = apply_toml(&mut v, "[Reg]\nSmoothSpan = 0.0\n", "x.toml").unwrap_err();
+        assert!(e.contains("Reg.SmoothSpan = 0 is not above its exclusive minimum 0"), "{e}");
+        let e = apply_toml(&mut v, "Slip_threshold = 1.0\n", "x.toml").unwrap_err();
+        assert!(e.contains("Slip_threshold = 1 is not below its exclusive maximum 1"), "{e}");
+        apply_toml(&mut v, "Slip_threshold = 0.999\n[Reg]\nSmoothSpan = 1e-9\n", "x.toml").unwrap();
+        let mut v = crate::fmu::start_values();
+        v.params.split.t_split_f2r_passive = 1.2;
+        assert!(validate(&v).unwrap_err().contains("T_split_F2R_passive = 1.2 is above its maximum 1"));
+        let mut v = crate::fmu::start_values();
+        v.params.yaw.mu_max = f64::NAN;
+        assert!(validate(&v).unwrap_err().contains("TV.MuMax = NaN rejected: not a finite number"));
+        let mut v = crate::fmu::start_values();
+        v.params.ref_speed.mode = 3;
+        assert!(validate(&v).unwrap_err().contains("TM.RefSpeedMode = 3 is above its maximum 2"));
+        // the rules across parameters come from the model
+        let mut v = crate::fmu::start_values();
+        v.params.slip.max_slip_error = 0.95;
+        assert!(validate(&v).unwrap_err().contains("SC.MaxSlipError must be below 1 − Slip_threshold"));
+    }
+
+    /// The bounds the model's code depends on are the table's.
+    #[test]
+    fn generated_bound_constants_are_the_tables() {
+        let info = &VARIABLES[find("MeshSteps").unwrap()];
+        let (lo, hi) = (crate::model::bounds::MESH_STEPS_MIN, crate::model::bounds::MESH_STEPS_MAX);
+        assert_eq!((info.min, info.max), (Some(lo as f64), Some(hi as f64)));
     }
 
     #[test]

@@ -38,6 +38,10 @@ pub struct VarInfo {
     pub unit: &'static str,
     pub min: Option<f64>,
     pub max: Option<f64>,
+    /// The bound itself is out of range (x must be > min, < max); FMI's bounds are inclusive,
+    /// so the XML does not say it, the description and docs/VARIABLES.md do.
+    pub min_exclusive: bool,
+    pub max_exclusive: bool,
 }
 
 impl VarInfo {
@@ -46,9 +50,9 @@ impl VarInfo {
     pub fn check_range(&'static self, x: f64) -> Result<(), RangeError> {
         let kind = if !x.is_finite() {
             RangeKind::NotFinite
-        } else if self.min.is_some_and(|m| x < m) {
+        } else if self.min.is_some_and(|m| x < m || (self.min_exclusive && x == m)) {
             RangeKind::Below
-        } else if self.max.is_some_and(|m| x > m) {
+        } else if self.max.is_some_and(|m| x > m || (self.max_exclusive && x == m)) {
             RangeKind::Above
         } else {
             return Ok(());
@@ -79,8 +83,14 @@ impl std::fmt::Display for RangeError {
         let sp = if u.is_empty() { "" } else { " " };
         match self.kind {
             RangeKind::NotFinite => write!(f, "{n} = {x} rejected: not a finite number"),
+            RangeKind::Below if self.info.min_exclusive => {
+                write!(f, "{n} = {x}{sp}{u} is not above its exclusive minimum {}{sp}{u}", self.info.min.unwrap_or(0.0))
+            }
             RangeKind::Below => {
                 write!(f, "{n} = {x}{sp}{u} is below its minimum {}{sp}{u}", self.info.min.unwrap_or(0.0))
+            }
+            RangeKind::Above if self.info.max_exclusive => {
+                write!(f, "{n} = {x}{sp}{u} is not below its exclusive maximum {}{sp}{u}", self.info.max.unwrap_or(0.0))
             }
             RangeKind::Above => {
                 write!(f, "{n} = {x}{sp}{u} is above its maximum {}{sp}{u}", self.info.max.unwrap_or(0.0))

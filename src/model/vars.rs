@@ -25,48 +25,6 @@ pub struct VehicleParams {
     pub max_steering_angle: f64,
 }
 
-/// Motor parameters of one axle (report table 2); motoring and generating are symmetric.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct MotorParams {
-    /// W
-    pub p_max: f64,
-    /// N m
-    pub t_max: f64,
-    /// rad/s
-    pub w_max: f64,
-    /// kg m²
-    pub j: f64,
-    /// s, first-order torque response
-    pub tc: f64,
-}
-
-/// Driveshaft parameters of one axle (one shaft).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct ShaftParams {
-    /// N m/rad
-    pub stiffness: f64,
-    /// N m s/rad
-    pub damping: f64,
-}
-
-/// One axle of the powertrain (report table 2).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct AxleParams {
-    /// 0, 1 (open differential) or 2 (one motor per wheel)
-    pub n_motor: i32,
-    /// motor speed / wheel-side speed
-    pub trans_ratio: f64,
-    pub motor: MotorParams,
-    pub shaft: ShaftParams,
-}
-
-/// Power-limit arbitration (report 3.4.3).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct PowerLimitParams {
-    /// share of the battery limit above which the power is shared out, 0..1
-    pub threshold: f64,
-}
-
 /// Every parameter (tuning values; the runtime state lives in [`super::Model`]).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Params {
@@ -74,9 +32,9 @@ pub struct Params {
     pub ts_control: f64,
     pub external_veh_params: bool,
     pub vehicle: VehicleParams,
-    pub front: AxleParams,
-    pub rear: AxleParams,
-    pub power_limit: PowerLimitParams,
+    pub front: crate::model::powertrain::axle::AxleParams,
+    pub rear: crate::model::powertrain::axle::AxleParams,
+    pub power_limit: crate::model::powertrain::power_limit::PowerLimitParams,
     /// throttle maps (report tables 4-6)
     pub mcu: crate::model::mcu::throttle_map::MapParams,
     pub availability: crate::model::mcu::availability::AvailabilityParams,
@@ -95,18 +53,9 @@ impl Params {
     pub fn validate(&self) -> Result<(), String> {
         let p = self;
         for (axle, a) in [("FrontAxle", &p.front), ("RearAxle", &p.rear)] {
-            if !(0..=2).contains(&a.n_motor) {
-                return Err(format!("PTparams.{axle}.N_motor = {} must be 0, 1 or 2", a.n_motor));
-            }
             if a.n_motor > 0 {
-                for (name, x) in [
-                    ("Motor.T_max_EM", a.motor.t_max),
-                    ("Motor.P_max_EM", a.motor.p_max),
-                    ("Motor.J_EM", a.motor.j),
-                    ("Motor.Tc_controller", a.motor.tc),
-                    ("Driveshaft.Stiffness", a.shaft.stiffness),
-                    ("Trans_ratio", a.trans_ratio),
-                ] {
+                // the table lets 0 through for an axle without a motor
+                for (name, x) in [("Motor.T_max_EM", a.motor.t_max), ("Motor.P_max_EM", a.motor.p_max)] {
                     if x <= 0.0 {
                         return Err(format!("PTparams.{axle}.{name} = {x} must be > 0 on an axle with motors"));
                     }
@@ -118,16 +67,8 @@ impl Params {
             return Err("PTparams.FrontAxle.N_motor and PTparams.RearAxle.N_motor are both 0: no motor at all".into());
         }
         p.mcu.validate()?;
-        p.availability.validate()?;
-        p.split.validate()?;
         p.vectoring.validate()?;
         p.slip.validate()?;
-        p.arbitration.validate()?;
-        p.ref_speed.validate()?;
-        p.yaw.validate()?;
-        if p.vehicle.wheel_radius <= 0.0 {
-            return Err(format!("VehicleParams.WheelRadius = {} must be > 0", p.vehicle.wheel_radius));
-        }
         Ok(())
     }
 }

@@ -21,17 +21,6 @@ pub struct AvailabilityParams {
     pub min_wheel_speed_radps: f64,
 }
 
-impl AvailabilityParams {
-    /// Rejects a non-positive or non-finite minimum speed (it is a divisor).
-    pub fn validate(&self) -> Result<(), String> {
-        let w = self.min_wheel_speed_radps;
-        if !w.is_finite() || w <= 0.0 {
-            return Err(format!("MCU.MinWheelSpeed must be > 0 rad/s, got {w}"));
-        }
-        Ok(())
-    }
-}
-
 /// Outputs of the main control unit after the availability check.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TorqueAvailability {
@@ -181,17 +170,6 @@ mod tests {
         }
     }
 
-    #[test]
-    fn min_speed_is_validated_and_used() {
-        assert!(p().validate().is_ok());
-        let bad = AvailabilityParams { min_wheel_speed_radps: 0.0 };
-        assert_eq!(bad.validate().unwrap_err(), "MCU.MinWheelSpeed must be > 0 rad/s, got 0");
-        let q = AvailabilityParams { min_wheel_speed_radps: 10.0 };
-        assert_eq!(battery_torque_nm(250e3, 2.0, q.min_wheel_speed_radps), 25e3);
-        assert_eq!(battery_torque_nm(-75e3, 20.0, q.min_wheel_speed_radps), -3750.0);
-        assert_eq!(mean_wheel_speed_radps([1.0, 2.0, 3.0, 6.0]), 3.0);
-    }
-
     /// The battery's power reaches the road through the driven wheels only: RWD, 60 kW, rear
     /// wheels at 80 rad/s, front at 40 → 750 N·m, not 60 kW over the mean of all four (1000).
     #[test]
@@ -204,5 +182,13 @@ mod tests {
         assert!((a.torque_demand_nm - 750.0).abs() < 1e-9, "{a:?}");
         // at that torque the power is exactly the limit
         assert!((a.torque_demand_nm * 80.0 - 60e3).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_minimum_speed_bounds_the_battery_torque() {
+        let q = AvailabilityParams { min_wheel_speed_radps: 10.0 };
+        assert_eq!(battery_torque_nm(250e3, 2.0, q.min_wheel_speed_radps), 25e3);
+        assert_eq!(battery_torque_nm(-75e3, 20.0, q.min_wheel_speed_radps), -3750.0);
+        assert_eq!(mean_wheel_speed_radps([1.0, 2.0, 3.0, 6.0]), 3.0);
     }
 }

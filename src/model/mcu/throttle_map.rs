@@ -54,10 +54,11 @@
 use super::smf::smf;
 use super::smooth::{smooth, span_points};
 
-/// Smallest accepted `MeshSteps`: the pedal axis needs the nodes {0, d, 1}.
-pub const MESH_STEPS_MIN: usize = 3;
-/// Largest accepted `MeshSteps`, to bound memory (3 maps × 1001² × 8 B ≈ 24 MB).
-pub const MESH_STEPS_MAX: usize = 1001;
+/// Smallest accepted `MeshSteps` (the variable table's): the pedal axis needs the nodes {0, d, 1}.
+pub const MESH_STEPS_MIN: usize = crate::model::bounds::MESH_STEPS_MIN as usize;
+/// Largest accepted `MeshSteps` (the variable table's), to bound memory (3 maps × 1001² × 8 B ≈
+/// 24 MB).
+pub const MESH_STEPS_MAX: usize = crate::model::bounds::MESH_STEPS_MAX as usize;
 
 /// Driving mode selecting one of the three maps (`Driver.DrivingMode`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -149,30 +150,6 @@ pub struct MapParams {
     pub custom: PropParams,
 }
 
-fn finite(name: &str, v: f64) -> Result<(), String> {
-    if v.is_finite() {
-        Ok(())
-    } else {
-        Err(format!("{name} must be finite, got {v}"))
-    }
-}
-
-fn in_closed(name: &str, v: f64, lo: f64, hi: f64) -> Result<(), String> {
-    finite(name, v)?;
-    if v < lo || v > hi {
-        return Err(format!("{name} must be in [{lo},{hi}], got {v}"));
-    }
-    Ok(())
-}
-
-fn positive(name: &str, v: f64, unit: &str) -> Result<(), String> {
-    finite(name, v)?;
-    if v <= 0.0 {
-        return Err(format!("{name} must be > 0{unit}, got {v}"));
-    }
-    Ok(())
-}
-
 impl MapParams {
     /// Propulsion parameters of `mode`.
     pub fn prop(&self, mode: DrivingMode) -> &PropParams {
@@ -183,30 +160,15 @@ impl MapParams {
         }
     }
 
-    /// Checks every parameter; the message names the first offending one by
-    /// its FMI name. Ordering constraints (`bp1 < bp2`, limits inside the
-    /// speed axis) are what the map construction relies on for its exact
-    /// corners, so they are errors rather than silently re-sorted.
+    /// Checks the rules across parameters (each one's own range is the
+    /// variable table's); the message names the first offending one by its FMI
+    /// name. Ordering constraints (`bp1 < bp2`, limits inside the speed axis)
+    /// are what the map construction relies on for its exact corners, so they
+    /// are errors rather than silently re-sorted.
     pub fn validate(&self) -> Result<(), String> {
-        positive("MaxSpeed", self.max_speed_kmh, " km/h")?;
-        let d = self.pedal_dead_band_limit;
-        finite("PedalDeadBandLimit", d)?;
-        if d <= 0.0 || d >= 1.0 {
-            return Err(format!("PedalDeadBandLimit must be in (0,1), got {d}"));
-        }
-        if self.mesh_steps < MESH_STEPS_MIN {
-            return Err(format!("MeshSteps must be ≥ {MESH_STEPS_MIN}, got {}", self.mesh_steps));
-        }
-        if self.mesh_steps > MESH_STEPS_MAX {
-            return Err(format!("MeshSteps must be ≤ {MESH_STEPS_MAX}, got {}", self.mesh_steps));
-        }
-
         let r = &self.reg;
         check_breakpoints("Reg.", r.bp1, r.bp2)?;
-        positive("Reg.SmoothSpan", r.smooth_span, "")?;
         let (lo, hi) = (r.speed_dead_band_lower_limit_kmh, r.speed_dead_band_upper_limit_kmh);
-        in_closed("Reg.SpeedDeadBandLowerLimit", lo, 0.0, f64::MAX)?;
-        finite("Reg.SpeedDeadBandUpperLimit", hi)?;
         if hi <= lo {
             return Err(format!(
                 "Reg.SpeedDeadBandUpperLimit must be > Reg.SpeedDeadBandLowerLimit ({lo} km/h), got {hi}"
@@ -218,20 +180,10 @@ impl MapParams {
                 self.max_speed_kmh
             ));
         }
-        finite("Reg.MaxDecel", r.max_decel)?;
-        if r.max_decel <= 0.0 || r.max_decel > 1.0 {
-            return Err(format!("Reg.MaxDecel must be in (0,1], got {}", r.max_decel));
-        }
-
         for mode in DrivingMode::ALL {
             let p = self.prop(mode);
             let pre = format!("Prop.{}", mode.name());
             check_breakpoints(&pre, p.bp1, p.bp2)?;
-            positive(&format!("{pre}SmoothSpan"), p.smooth_span, "")?;
-            positive(&format!("{pre}PowerCurve2"), p.power_curve2, "")?;
-            positive(&format!("{pre}PowerCurve3"), p.power_curve3, "")?;
-            positive(&format!("{pre}PosCurve2"), p.pos_curve2_kmh, " km/h")?;
-            finite(&format!("{pre}PosCurve3"), p.pos_curve3_kmh)?;
             if p.pos_curve3_kmh <= p.pos_curve2_kmh {
                 return Err(format!(
                     "{pre}PosCurve3 must be > {pre}PosCurve2 ({} km/h), got {}",
@@ -251,8 +203,6 @@ impl MapParams {
 
 /// `prefix` is `"Reg."` or `"Prop.<Mode>"`, giving `Reg.bp1`, `Prop.Ecobp1`.
 fn check_breakpoints(prefix: &str, bp1: f64, bp2: f64) -> Result<(), String> {
-    in_closed(&format!("{prefix}bp1"), bp1, 0.0, 1.0)?;
-    in_closed(&format!("{prefix}bp2"), bp2, 0.0, 1.0)?;
     if bp1 >= bp2 {
         // smf would degenerate to a step, breaking continuity at the dead band.
         return Err(format!("{prefix}bp1 must be < {prefix}bp2 ({bp2}), got {bp1}"));
@@ -377,6 +327,13 @@ impl ThrottleMap {
     /// Builds the map of `mode` (validates `params` first).
     pub fn new(params: &MapParams, mode: DrivingMode) -> Result<Self, String> {
         params.validate()?;
+        // the mesh size bounds the memory, whoever built the parameters
+        if !(MESH_STEPS_MIN..=MESH_STEPS_MAX).contains(&params.mesh_steps) {
+            return Err(format!(
+                "MeshSteps must be in [{MESH_STEPS_MIN}, {MESH_STEPS_MAX}], got {}",
+                params.mesh_steps
+            ));
+        }
         let d = params.pedal_dead_band_limit;
         let r = &params.reg;
         let p = params.prop(mode);
@@ -816,14 +773,12 @@ mod tests {
 
     #[test]
     fn validate_names_the_parameter() {
-        assert_eq!(err(|p| p.eco.bp1 = 1.3), "Prop.Ecobp1 must be in [0,1], got 1.3");
-        assert_eq!(err(|p| p.mesh_steps = 2), "MeshSteps must be ≥ 3, got 2");
-        assert_eq!(err(|p| p.mesh_steps = 5000), "MeshSteps must be ≤ 1001, got 5000");
+        // the mesh bounds the memory: the builder refuses it whoever made the parameters
+        for (m, e) in [(2, "MeshSteps must be in [3, 1001], got 2"), (5000, "MeshSteps must be in [3, 1001], got 5000")]
+        {
+            assert_eq!(ThrottleMaps::new(&MapParams { mesh_steps: m, ..defaults() }).unwrap_err(), e);
+        }
         assert_eq!(err(|p| p.sport.bp1 = 0.7), "Prop.Sportbp1 must be < Prop.Sportbp2 (0.6), got 0.7");
-        assert_eq!(err(|p| p.reg.bp2 = -0.1), "Reg.bp2 must be in [0,1], got -0.1");
-        assert_eq!(err(|p| p.pedal_dead_band_limit = 1.0), "PedalDeadBandLimit must be in (0,1), got 1");
-        assert_eq!(err(|p| p.max_speed_kmh = 0.0), "MaxSpeed must be > 0 km/h, got 0");
-        assert_eq!(err(|p| p.max_speed_kmh = f64::NAN), "MaxSpeed must be finite, got NaN");
         assert_eq!(
             err(|p| p.reg.speed_dead_band_upper_limit_kmh = 5.0),
             "Reg.SpeedDeadBandUpperLimit must be > Reg.SpeedDeadBandLowerLimit (5 km/h), got 5"
@@ -832,17 +787,12 @@ mod tests {
             err(|p| p.reg.speed_dead_band_upper_limit_kmh = 300.0),
             "Reg.SpeedDeadBandUpperLimit must be ≤ MaxSpeed (200 km/h), got 300"
         );
-        assert!(err(|p| p.reg.speed_dead_band_lower_limit_kmh = -1.0)
-            .starts_with("Reg.SpeedDeadBandLowerLimit must be in [0,"));
-        assert_eq!(err(|p| p.reg.max_decel = 0.0), "Reg.MaxDecel must be in (0,1], got 0");
-        assert_eq!(err(|p| p.reg.smooth_span = 0.0), "Reg.SmoothSpan must be > 0, got 0");
-        assert_eq!(err(|p| p.custom.power_curve3 = -1.0), "Prop.CustomPowerCurve3 must be > 0, got -1");
         assert_eq!(
             err(|p| p.custom.pos_curve3_kmh = 60.0),
             "Prop.CustomPosCurve3 must be > Prop.CustomPosCurve2 (60 km/h), got 60"
         );
         assert_eq!(err(|p| p.eco.pos_curve3_kmh = 250.0), "Prop.EcoPosCurve3 must be ≤ MaxSpeed (200 km/h), got 250");
-        assert_eq!(err(|p| p.sport.pos_curve2_kmh = 0.0), "Prop.SportPosCurve2 must be > 0 km/h, got 0");
+        // each parameter's own range is the variable table's (fmu::params tests)
     }
 
     #[test]

@@ -2,7 +2,19 @@
 //! motors. Delegated by `match`, so each variant keeps its own, fixed-size data.
 
 use super::drive_unit::{DriveUnit, Physics};
-use crate::model::vars::AxleParams;
+use super::driveshaft::ShaftParams;
+use super::motor::MotorParams;
+
+/// One axle of the powertrain (report table 2).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct AxleParams {
+    /// 0, 1 (open differential) or 2 (one motor per wheel)
+    pub n_motor: i32,
+    /// motor speed / wheel-side speed
+    pub trans_ratio: f64,
+    pub motor: MotorParams,
+    pub shaft: ShaftParams,
+}
 
 /// One axle of the powertrain.
 // Unboxed on purpose: the variants are fixed-size and live for the whole run; a box would only

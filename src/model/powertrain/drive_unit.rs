@@ -17,7 +17,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use super::{driveshaft, motor, transmission};
-use crate::model::vars::AxleParams;
+use crate::model::powertrain::axle::AxleParams;
 
 /// Number of states of a drive unit.
 pub const NX: usize = 5;
@@ -59,7 +59,8 @@ impl Physics {
     /// Continuous-time matrices (A, B).
     pub fn continuous(&self) -> (Phi, Gamma) {
         let Physics { j, tc, ratio: i, k, b } = *self;
-        let (a_t, b_t) = motor::torque_response(&crate::model::vars::MotorParams { tc, ..Default::default() });
+        let (a_t, b_t) =
+            motor::torque_response(&crate::model::powertrain::motor::MotorParams { tc, ..Default::default() });
         let mut a = Phi::zeros();
         let mut bm = Gamma::zeros();
         a[(0, 0)] = a_t;

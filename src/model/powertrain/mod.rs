@@ -15,8 +15,9 @@ pub mod transmission;
 use axle::Axle;
 use power_limit::MAX_UNITS;
 
+use crate::model::powertrain::axle::AxleParams;
 use crate::model::snapshot::{Reader, Snapshot, Writer};
-use crate::model::vars::{AxleParams, Outputs, Params};
+use crate::model::vars::{Outputs, Params};
 
 /// Output slots of `PT.Motor.<pos>`: F, R (one motor on the axle), FL, FR, RL, RR (two).
 const SLOT_SINGLE: [usize; 2] = [0, 1];
@@ -40,9 +41,9 @@ fn slot(axle: &Axle, a: usize, k: usize) -> usize {
 }
 
 /// The motor parameters of `m` with its fault derating applied (torque and power scale alike).
-fn derated(m: &crate::model::vars::MotorParams, d: f64) -> crate::model::vars::MotorParams {
+fn derated(m: &crate::model::powertrain::motor::MotorParams, d: f64) -> crate::model::powertrain::motor::MotorParams {
     let d = d.clamp(0.0, 1.0);
-    crate::model::vars::MotorParams { t_max: m.t_max * d, p_max: m.p_max * d, ..m.clone() }
+    crate::model::powertrain::motor::MotorParams { t_max: m.t_max * d, p_max: m.p_max * d, ..m.clone() }
 }
 
 fn pair(w: &[f64; 4], axle: usize) -> [f64; 2] {

@@ -6,7 +6,20 @@
 //! The dynamic part is linear and is assembled with the rest of the drive unit in
 //! [`super::drive_unit`]; this file holds the limits and the motor's rows of the state equations.
 
-use crate::model::vars::MotorParams;
+/// Motor parameters of one axle (report table 2); motoring and generating are symmetric.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MotorParams {
+    /// W
+    pub p_max: f64,
+    /// N m
+    pub t_max: f64,
+    /// rad/s
+    pub w_max: f64,
+    /// kg m²
+    pub j: f64,
+    /// s, first-order torque response
+    pub tc: f64,
+}
 
 /// Motoring torque fades linearly to zero over this last share of `w_max_EM`, so the speed limit
 /// holds without torque chatter at the limit.

@@ -9,6 +9,13 @@
 //! switched on; the shares always add up to the battery limit, so below the limit a unit is never
 //! cut, whatever the threshold.
 
+/// Power-limit arbitration (report 3.4.3).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PowerLimitParams {
+    /// share of the battery limit above which the power is shared out, 0..1
+    pub threshold: f64,
+}
+
 /// The most units the powertrain can have (two axles with two motors).
 pub const MAX_UNITS: usize = 4;
 

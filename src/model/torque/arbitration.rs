@@ -50,18 +50,6 @@ pub struct ArbitrationParams {
     pub tau_sc_s: f64,
 }
 
-impl ArbitrationParams {
-    /// Checks the time constant; the message uses its FMI name.
-    pub fn validate(&self) -> Result<(), String> {
-        for (name, t) in [("Arbitration.Tau", self.tau_s), ("Arbitration.TauSlipControl", self.tau_sc_s)] {
-            if !t.is_finite() || t < 0.0 {
-                return Err(format!("{name} must be ≥ 0 s, got {t}"));
-            }
-        }
-        Ok(())
-    }
-}
-
 /// Selected torque of one wheel [N·m]: the slip controller's `sc_nm` where
 /// it is active (≥ 0), never above the distributed `distributed_nm`.
 pub fn select(distributed_nm: f64, sc_nm: f64) -> f64 {
@@ -353,23 +341,5 @@ mod tests {
         let mut arb = Arbitration::default();
         arb.step(&[f64::NAN; 4], &INACTIVE, 1e-3, &report_params());
         assert_eq!(arb.output(), [0.0; 4]);
-    }
-
-    #[test]
-    fn validate_names_the_parameter() {
-        assert!(report_params().validate().is_ok());
-        assert!(ArbitrationParams { tau_s: 0.0, tau_sc_s: 0.0 }.validate().is_ok());
-        assert_eq!(
-            ArbitrationParams { tau_s: -0.1, tau_sc_s: 0.0 }.validate().unwrap_err(),
-            "Arbitration.Tau must be ≥ 0 s, got -0.1"
-        );
-        assert_eq!(
-            ArbitrationParams { tau_s: f64::INFINITY, tau_sc_s: 0.0 }.validate().unwrap_err(),
-            "Arbitration.Tau must be ≥ 0 s, got inf"
-        );
-        assert_eq!(
-            ArbitrationParams { tau_s: 0.1, tau_sc_s: f64::NAN }.validate().unwrap_err(),
-            "Arbitration.TauSlipControl must be ≥ 0 s, got NaN"
-        );
     }
 }

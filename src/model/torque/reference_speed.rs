@@ -61,16 +61,6 @@ pub struct RefSpeedParams {
     pub mode: i32,
 }
 
-impl RefSpeedParams {
-    /// Checks the mode.
-    pub fn validate(&self) -> Result<(), String> {
-        match RefSpeedMode::from_i32(self.mode) {
-            Some(_) => Ok(()),
-            None => Err(format!("TM.RefSpeedMode must be 0, 1 or 2, got {}", self.mode)),
-        }
-    }
-}
-
 /// The vehicle's geometry as the reference speed needs it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Geometry {
@@ -222,6 +212,5 @@ mod tests {
         assert_eq!(RefSpeedMode::from_i32(0), Some(RefSpeedMode::Report));
         assert_eq!(RefSpeedMode::from_i32(2), Some(RefSpeedMode::Kinematic));
         assert_eq!(RefSpeedMode::from_i32(3), None);
-        assert!(RefSpeedParams { mode: -1 }.validate().unwrap_err().contains("TM.RefSpeedMode"));
     }
 }

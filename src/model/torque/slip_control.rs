@@ -116,30 +116,10 @@ impl SlipControlParams {
     /// Checks the parameters; the message names the first offending one by
     /// its FMI name.
     pub fn validate(&self) -> Result<(), String> {
-        let t = self.slip_threshold;
-        if !t.is_finite() || t <= 0.0 || t >= 1.0 {
-            // 0 would engage on any traction at all, 1 never.
-            return Err(format!("Slip_threshold must be in (0,1), got {t}"));
-        }
-        for (name, g, unit) in
-            [("SC_p", self.sc_p, " N·m"), ("SC_i", self.sc_i, " N·m/s"), ("SC_d", self.sc_d, " N·m·s")]
-        {
-            if !g.is_finite() || g < 0.0 {
-                // A negative gain would add torque to a spinning wheel.
-                return Err(format!("{name} must be ≥ 0{unit}, got {g}"));
-            }
-        }
-        let m = self.max_slip_error;
-        if !m.is_finite() || m < 0.0 || t + m >= 1.0 {
-            return Err(format!("SC.MaxSlipError must be in [0, 1 − Slip_threshold ({t})), got {m}"));
-        }
-        let v = self.min_speed_mps;
-        if !v.is_finite() || v <= 0.0 {
-            return Err(format!("SC.MinSpeed must be > 0 m/s, got {v}"));
-        }
-        let b = self.regen_slip_threshold;
-        if !b.is_finite() || b <= 0.0 || b >= 1.0 {
-            return Err(format!("SC.RegenSlipThreshold must be in (0,1), got {b}"));
+        let (t, m) = (self.slip_threshold, self.max_slip_error);
+        if t + m >= 1.0 {
+            // the allowed slip at full pedal would reach 1: the controller could never act
+            return Err(format!("SC.MaxSlipError must be below 1 − Slip_threshold ({t}), got {m}"));
         }
         Ok(())
     }
@@ -876,20 +856,7 @@ mod tests {
             f(&mut p);
             p.validate().unwrap_err()
         };
-        assert_eq!(SlipControlParams::default().validate().unwrap_err(), "Slip_threshold must be in (0,1), got 0");
-        assert_eq!(e(|p| p.slip_threshold = 1.0), "Slip_threshold must be in (0,1), got 1");
-        assert_eq!(e(|p| p.sc_p = -1.0), "SC_p must be ≥ 0 N·m, got -1");
-        assert_eq!(e(|p| p.sc_i = f64::NAN), "SC_i must be ≥ 0 N·m/s, got NaN");
-        assert_eq!(e(|p| p.sc_d = -0.5), "SC_d must be ≥ 0 N·m·s, got -0.5");
-        assert_eq!(
-            e(|p| p.max_slip_error = -0.06),
-            "SC.MaxSlipError must be in [0, 1 − Slip_threshold (0.08)), got -0.06"
-        );
-        assert_eq!(
-            e(|p| p.max_slip_error = 0.95),
-            "SC.MaxSlipError must be in [0, 1 − Slip_threshold (0.08)), got 0.95"
-        );
-        assert_eq!(e(|p| p.min_speed_mps = 0.0), "SC.MinSpeed must be > 0 m/s, got 0");
+        assert_eq!(e(|p| p.max_slip_error = 0.95), "SC.MaxSlipError must be below 1 − Slip_threshold (0.08), got 0.95");
     }
 
     /// Regeneration at 60 km/h on ice (μ 0.1) with 300 N·m of regenerative torque on the wheel,

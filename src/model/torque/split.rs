@@ -31,17 +31,6 @@ pub struct SplitParams {
     pub regen_by_load: bool,
 }
 
-impl SplitParams {
-    /// Checks the passive ratio is a share.
-    pub fn validate(&self) -> Result<(), String> {
-        let r = self.t_split_f2r_passive;
-        if !r.is_finite() || !(0.0..=1.0).contains(&r) {
-            return Err(format!("T_split_F2R_passive must be in [0,1], got {r}"));
-        }
-        Ok(())
-    }
-}
-
 /// Front/rear force ratios (`TM.F2R.Front`, `TM.F2R.Rear`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ForceRatios {
@@ -307,13 +296,6 @@ mod tests {
                 assert_eq!(torque_split(t, 0.0, 0.0, 0, 0, params), ForceRatios::NONE);
             }
         }
-    }
-
-    #[test]
-    fn validate_ratio() {
-        assert!(crate::fmu::start_values().params.split.validate().is_ok());
-        let bad = SplitParams { t_split_f2r_passive: 1.2, ..crate::fmu::start_values().params.split };
-        assert_eq!(bad.validate().unwrap_err(), "T_split_F2R_passive must be in [0,1], got 1.2");
     }
 
     /// CommonRoad parameter set 2 (params/default.toml).

@@ -99,24 +99,9 @@ impl VectoringParams {
     /// the effective angle would be identically 0 and `TV_active` would
     /// silently do nothing.
     pub fn validate(&self) -> Result<(), String> {
-        let k = self.tv_gain;
-        if !k.is_finite() {
-            return Err(format!("TV_gain_params must be finite, got {k}"));
-        }
-        let db = self.swa_dead_band_rad;
-        if !db.is_finite() || db < 0.0 {
-            return Err(format!("TV.SWA_DeadBand must be ≥ 0 rad, got {db}"));
-        }
-        let sat = self.swa_saturation_rad;
-        if !sat.is_finite() || sat <= db {
+        let (db, sat) = (self.swa_dead_band_rad, self.swa_saturation_rad);
+        if sat <= db {
             return Err(format!("TV.SWA_Saturation must be > TV.SWA_DeadBand ({db} rad), got {sat}"));
-        }
-        let vdb = self.speed_dead_band_kmh;
-        if !vdb.is_finite() || vdb < 0.0 {
-            return Err(format!("TV.SpeedDeadBand must be ≥ 0 km/h, got {vdb}"));
-        }
-        if !(0..=1).contains(&self.normalization) {
-            return Err(format!("TV.Normalization must be 0 or 1, got {}", self.normalization));
         }
         Ok(())
     }
@@ -416,13 +401,10 @@ mod tests {
             f(&mut p);
             p.validate().unwrap_err()
         };
-        assert_eq!(e(|p| p.tv_gain = f64::NAN), "TV_gain_params must be finite, got NaN");
-        assert_eq!(e(|p| p.swa_dead_band_rad = -0.1), "TV.SWA_DeadBand must be ≥ 0 rad, got -0.1");
         assert_eq!(
             e(|p| p.swa_saturation_rad = 0.1),
             "TV.SWA_Saturation must be > TV.SWA_DeadBand (0.19198621771937624 rad), got 0.1"
         );
-        assert_eq!(e(|p| p.speed_dead_band_kmh = -16.0), "TV.SpeedDeadBand must be ≥ 0 km/h, got -16");
     }
 
     #[test]

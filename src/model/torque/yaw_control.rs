@@ -75,28 +75,6 @@ pub struct YawControlParams {
     pub limit_stabilize_only: bool,
 }
 
-impl YawControlParams {
-    /// Checks the parameters; the message names the first offending one.
-    pub fn validate(&self) -> Result<(), String> {
-        for (name, x) in [
-            ("TV.UndersteerGradient", self.understeer_gradient),
-            ("TV.YawRate_p", self.kp),
-            ("TV.YawRate_i", self.ki),
-            ("TV.YawRate_ff", self.kff),
-            ("TV.RefTimeConstant", self.ref_time_constant_s),
-            ("TV.MaxYawMoment", self.max_moment_nm),
-        ] {
-            if !x.is_finite() || x < 0.0 {
-                return Err(format!("{name} must be a finite number ≥ 0, got {x}"));
-            }
-        }
-        if !self.mu_max.is_finite() || self.mu_max <= 0.0 {
-            return Err(format!("TV.MuMax must be > 0, got {}", self.mu_max));
-        }
-        Ok(())
-    }
-}
-
 /// Steady-state reference yaw rate [rad/s] at `vx_mps` with road-wheel angle `delta_rad`, limited
 /// to `mu_max·g/|vx|`. 0 for a non-finite result.
 pub fn reference_yaw_rate(vx_mps: f64, delta_rad: f64, wheelbase_m: f64, p: &YawControlParams) -> YawReference {

@@ -1,0 +1,246 @@
+//! The get/set rules of an instance: which variable may be set in which state, inputs clamped
+//! with one warning, parameters rejected, every call checked completely before anything changes
+//! (FMI 2.0 section 2.2.7, 4.2.4).
+
+use std::ffi::CStr;
+
+use super::instance::{Failed, Instance, R};
+use super::machine::State;
+use super::types::*;
+use crate::fmu::generated::{self as g, VARIABLES};
+use crate::fmu::table::{Causality, VarInfo, VarType, Variability};
+use crate::model::Vars;
+
+impl Instance {
+    /// Index of `vr` of type `ty`, or a logged error naming it.
+    fn index(&mut self, func: &str, ty: VarType, vr: Fmi2ValueReference) -> Result<usize, Failed> {
+        let i = match ty {
+            VarType::Real => g::index_real(vr),
+            VarType::Integer => g::index_integer(vr),
+            VarType::Boolean => g::index_boolean(vr),
+            VarType::String => g::index_string(vr),
+        };
+        i.ok_or_else(|| self.error(format_args!("{func}: unknown {ty:?} value reference {vr}")))
+    }
+
+    /// Makes the outputs current (they depend directly on inputs), building the model in
+    /// initialization mode so the initial outputs can be read.
+    fn prepare_get(&mut self, func: &str) -> Result<(), Failed> {
+        if self.state == State::InitializationMode {
+            self.build(func)?;
+        }
+        if self.outputs_dirty {
+            if let Some(m) = self.model.as_mut() {
+                m.refresh_outputs();
+            }
+            self.outputs_dirty = false;
+        }
+        Ok(())
+    }
+
+    pub fn get_real(&mut self, vrs: &[Fmi2ValueReference], out: &mut [f64]) -> R {
+        self.prepare_get("fmi2GetReal")?;
+        let vars = self.model.as_ref().map_or(&self.vars, |m| &m.vars);
+        for (vr, o) in vrs.iter().zip(out.iter_mut()) {
+            match g::index_real(*vr) {
+                Some(i) => *o = g::get_real(vars, i),
+                None => return Err(self.error(format_args!("fmi2GetReal: unknown Real value reference {vr}"))),
+            }
+        }
+        Ok(FMI2_OK)
+    }
+
+    pub fn get_integer(&mut self, vrs: &[Fmi2ValueReference], out: &mut [Fmi2Integer]) -> R {
+        self.prepare_get("fmi2GetInteger")?;
+        for (vr, o) in vrs.iter().zip(out.iter_mut()) {
+            let i = self.index("fmi2GetInteger", VarType::Integer, *vr)?;
+            *o = g::get_integer(self.vars(), i);
+        }
+        Ok(FMI2_OK)
+    }
+
+    pub fn get_boolean(&mut self, vrs: &[Fmi2ValueReference], out: &mut [Fmi2Boolean]) -> R {
+        self.prepare_get("fmi2GetBoolean")?;
+        for (vr, o) in vrs.iter().zip(out.iter_mut()) {
+            let i = self.index("fmi2GetBoolean", VarType::Boolean, *vr)?;
+            *o = if g::get_boolean(self.vars(), i) { FMI2_TRUE } else { FMI2_FALSE };
+        }
+        Ok(FMI2_OK)
+    }
+
+    /// The returned pointers stay valid until the next call on this instance (FMI 2.0 rule).
+    pub fn get_string(&mut self, vrs: &[Fmi2ValueReference], out: &mut [Fmi2String]) -> R {
+        for (vr, o) in vrs.iter().zip(out.iter_mut()) {
+            // The only String variable is ParamsFile, mirrored in params_file_c.
+            self.index("fmi2GetString", VarType::String, *vr)?;
+            *o = self.params_file_c.as_ptr();
+        }
+        Ok(FMI2_OK)
+    }
+
+    /// May variable `info` be set now? Inputs: before and between steps; fixed parameters: before
+    /// the end of initialization; tunable parameters: also between steps.
+    fn settable(&mut self, func: &str, info: &VarInfo) -> Result<(), Failed> {
+        let ok = match info.causality {
+            Causality::Output => false,
+            Causality::Input => true,
+            Causality::Parameter => match info.variability {
+                Variability::Tunable => true,
+                _ => matches!(self.state, State::Instantiated | State::InitializationMode),
+            },
+        };
+        if !ok {
+            let (n, c, v, s) = (info.name, info.causality, info.variability, self.state);
+            return Err(self.error(format_args!("{func}: {n} ({c:?}, {v:?}) cannot be set in state {s:?}")));
+        }
+        Ok(())
+    }
+
+    /// Where a set goes: before the model is built, the pending values (and a model built for
+    /// reading initial outputs is dropped); afterwards, the running model.
+    fn vars_for_set(&mut self) -> &mut Vars {
+        if matches!(self.state, State::Instantiated | State::InitializationMode) {
+            self.model = None;
+            &mut self.vars
+        } else {
+            self.outputs_dirty = true;
+            &mut self.model.as_mut().expect("a model exists after initialization").vars
+        }
+    }
+
+    /// Logs an out-of-range input once until a valid value arrives.
+    fn warn_input(&mut self, i: usize, valid: bool, args: std::fmt::Arguments) {
+        if valid {
+            self.warned[i] = false;
+        } else if !self.warned[i] {
+            self.warned[i] = true;
+            self.warn(args);
+        }
+    }
+
+    /// Checks all values first, then sets them, so a rejected call changes nothing. Real inputs
+    /// outside their declared range are clamped with a warning; parameters are rejected.
+    pub fn set_real(&mut self, vrs: &[Fmi2ValueReference], vals: &[f64]) -> R {
+        let mut status = FMI2_OK;
+        let mut slow = false; // some value to clamp, or a warning to clear
+        for (vr, x) in vrs.iter().zip(vals) {
+            let i = self.index("fmi2SetReal", VarType::Real, *vr)?;
+            let info = &VARIABLES[i];
+            if info.causality != Causality::Input {
+                self.settable("fmi2SetReal", info)?;
+            }
+            if let Err(e) = info.check_range(*x) {
+                if info.causality != Causality::Input || !x.is_finite() {
+                    return Err(self.error(format_args!("fmi2SetReal: {e}; value kept")));
+                }
+                status = FMI2_WARNING;
+                slow = true;
+            }
+            slow |= self.warned[i];
+        }
+        if !slow {
+            // the real-time path: every value valid, no warning to log or clear
+            let before_init = matches!(self.state, State::Instantiated | State::InitializationMode);
+            let vars = if before_init {
+                self.model = None;
+                &mut self.vars
+            } else {
+                self.outputs_dirty = true;
+                &mut self.model.as_mut().expect("a model exists after initialization").vars
+            };
+            for (vr, x) in vrs.iter().zip(vals) {
+                let i = g::index_real(*vr).unwrap_or_default();
+                self.host_set[i] = true;
+                g::set_real(vars, i, *x);
+            }
+            return Ok(status);
+        }
+        for (vr, x) in vrs.iter().zip(vals) {
+            let i = g::index_real(*vr).unwrap_or_default();
+            let info = &VARIABLES[i];
+            let (lo, hi) = (info.min.unwrap_or(f64::MIN), info.max.unwrap_or(f64::MAX));
+            let clamped = x.clamp(lo, hi);
+            let n = info.name;
+            self.warn_input(
+                i,
+                clamped == *x,
+                format_args!("fmi2SetReal: {n} = {x} is outside [{lo}, {hi}]; clamped to {clamped} (logged once)"),
+            );
+            self.host_set[i] = true;
+            g::set_real(self.vars_for_set(), i, clamped);
+        }
+        Ok(status)
+    }
+
+    /// Integer inputs outside their range (an invalid `Driver.DrivingMode`) keep their last valid
+    /// value with a warning; parameters are rejected.
+    pub fn set_integer(&mut self, vrs: &[Fmi2ValueReference], vals: &[Fmi2Integer]) -> R {
+        let mut status = FMI2_OK;
+        for (vr, x) in vrs.iter().zip(vals) {
+            let i = self.index("fmi2SetInteger", VarType::Integer, *vr)?;
+            let info = &VARIABLES[i];
+            self.settable("fmi2SetInteger", info)?;
+            if let Err(e) = info.check_range(*x as f64) {
+                if info.causality != Causality::Input {
+                    return Err(self.error(format_args!("fmi2SetInteger: {e}; value kept")));
+                }
+                status = FMI2_WARNING;
+            }
+        }
+        for (vr, x) in vrs.iter().zip(vals) {
+            let i = g::index_integer(*vr).unwrap_or_default();
+            let info = &VARIABLES[i];
+            let valid = info.check_range(*x as f64).is_ok();
+            let (n, last) = (info.name, g::get_integer(self.vars(), i));
+            self.warn_input(
+                i,
+                valid,
+                format_args!("fmi2SetInteger: {n} = {x} is invalid; keeping {last} (logged once)"),
+            );
+            if valid {
+                self.host_set[i] = true;
+                g::set_integer(self.vars_for_set(), i, *x);
+            }
+        }
+        Ok(status)
+    }
+
+    pub fn set_boolean(&mut self, vrs: &[Fmi2ValueReference], vals: &[Fmi2Boolean]) -> R {
+        for vr in vrs {
+            let i = self.index("fmi2SetBoolean", VarType::Boolean, *vr)?;
+            self.settable("fmi2SetBoolean", &VARIABLES[i])?;
+        }
+        for (vr, x) in vrs.iter().zip(vals) {
+            let i = g::index_boolean(*vr).unwrap_or_default();
+            self.host_set[i] = true;
+            g::set_boolean(self.vars_for_set(), i, *x != FMI2_FALSE);
+        }
+        Ok(FMI2_OK)
+    }
+
+    /// The only String variable is `ParamsFile`: setting it loads that file at once (only before
+    /// initialization: it is fixed), so errors surface at the call that caused them. Atomic: if
+    /// any value of the call is rejected, none is applied.
+    pub fn set_string(&mut self, vrs: &[Fmi2ValueReference], vals: &[&CStr]) -> R {
+        let saved = (self.vars.clone(), self.params_file_c.clone());
+        let r = self.set_string_each(vrs, vals);
+        if r.is_err() {
+            (self.vars, self.params_file_c) = saved;
+        }
+        r
+    }
+
+    fn set_string_each(&mut self, vrs: &[Fmi2ValueReference], vals: &[&CStr]) -> R {
+        for (vr, s) in vrs.iter().zip(vals) {
+            let i = self.index("fmi2SetString", VarType::String, *vr)?;
+            self.settable("fmi2SetString", &VARIABLES[i])?;
+            let Ok(name) = s.to_str() else {
+                return Err(self.error(format_args!("fmi2SetString: ParamsFile is not valid UTF-8")));
+            };
+            self.load_params_file(name)?;
+            g::set_string(self.vars_for_set(), i, name);
+            self.params_file_c = (*s).to_owned();
+        }
+        Ok(FMI2_OK)
+    }
+}
