@@ -751,6 +751,28 @@ fn rust_code(vars: &[Resolved], guid: &str) -> String {
         let _ = writeln!(s, "pub fn index_{lower}(vr: u32) -> Option<usize> {{");
         let _ = writeln!(s, "    {upper}_INDEX.get(vr as usize).copied()\n}}");
     }
+    // the real-time path of fmi2SetReal: per Real value reference, the input's range (finite
+    // bounds, so a non-finite value fails the test), or an empty range for anything else, which
+    // sends the call to the checked path
+    let _ = writeln!(s, "/// Per Real value reference: (lowest, highest) value a set may take without any check");
+    let _ = writeln!(s, "/// beyond `lo <= x && x <= hi`: an input's declared range; (1, 0) for other variables.");
+    let fast: Vec<String> = vars
+        .iter()
+        .filter(|r| r.v.ty == "Real")
+        .map(|r| {
+            let f = |b: &Option<toml::Value>, d: f64| match b {
+                Some(toml::Value::Float(f)) => *f,
+                Some(toml::Value::Integer(i)) => *i as f64,
+                _ => d,
+            };
+            if r.v.causality == "input" {
+                format!("({:?}, {:?})", f(&r.v.min, f64::MIN), f(&r.v.max, f64::MAX))
+            } else {
+                "(1.0, 0.0)".into()
+            }
+        })
+        .collect();
+    let _ = writeln!(s, "pub const REAL_INPUT_RANGE: [(f64, f64); {}] = [{}];", fast.len(), fast.join(", "));
     // get
     for ty in TYPES {
         let lower = ty.to_lowercase();

@@ -121,6 +121,38 @@ impl Instance {
     /// Checks all values first, then sets them, so a rejected call changes nothing. Real inputs
     /// outside their declared range are clamped with a warning; parameters are rejected.
     pub fn set_real(&mut self, vrs: &[Fmi2ValueReference], vals: &[f64]) -> R {
+        // the real-time path: inputs within their range, no warning to clear, at most FAST
+        // values (their indices kept on the stack), after initialization
+        const FAST: usize = 32;
+        if vrs.len() <= FAST && self.state == State::StepComplete {
+            let mut idx = [0usize; FAST];
+            let mut ok = true;
+            for (k, (vr, x)) in vrs.iter().zip(vals).enumerate() {
+                match (g::REAL_INPUT_RANGE.get(*vr as usize), g::index_real(*vr)) {
+                    (Some(&(lo, hi)), Some(i)) if lo <= *x && *x <= hi && !self.warned[i] => idx[k] = i,
+                    _ => {
+                        ok = false;
+                        break;
+                    }
+                }
+            }
+            if ok {
+                if let Some(m) = self.model.as_mut() {
+                    self.outputs_dirty = true;
+                    for (i, x) in idx.iter().zip(vals) {
+                        self.host_set[*i] = true;
+                        g::set_real(&mut m.vars, *i, *x);
+                    }
+                    return Ok(FMI2_OK);
+                }
+            }
+        }
+        self.set_real_checked(vrs, vals)
+    }
+
+    /// [`Instance::set_real`] for any call: parameters, out-of-range values, before
+    /// initialization.
+    fn set_real_checked(&mut self, vrs: &[Fmi2ValueReference], vals: &[f64]) -> R {
         let mut status = FMI2_OK;
         let mut slow = false; // some value to clamp, or a warning to clear
         for (vr, x) in vrs.iter().zip(vals) {
@@ -139,19 +171,10 @@ impl Instance {
             slow |= self.warned[i];
         }
         if !slow {
-            // the real-time path: every value valid, no warning to log or clear
-            let before_init = matches!(self.state, State::Instantiated | State::InitializationMode);
-            let vars = if before_init {
-                self.model = None;
-                &mut self.vars
-            } else {
-                self.outputs_dirty = true;
-                &mut self.model.as_mut().expect("a model exists after initialization").vars
-            };
             for (vr, x) in vrs.iter().zip(vals) {
                 let i = g::index_real(*vr).unwrap_or_default();
                 self.host_set[i] = true;
-                g::set_real(vars, i, *x);
+                g::set_real(self.vars_for_set(), i, *x);
             }
             return Ok(status);
         }

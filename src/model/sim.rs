@@ -135,8 +135,9 @@ impl Model {
         let n_motor = [p.front.n_motor.max(0) as u32, p.rear.n_motor.max(0) as u32];
         // main control unit
         let accel = self.maps.lookup(self.mode, inp.gas_pedal, inp.vx * 3.6);
-        let (front_prop, front_regen) = self.powertrain.axle_availability(p, 0, &inp.derate);
-        let (rear_prop, rear_regen) = self.powertrain.axle_availability(p, 1, &inp.derate);
+        let own = self.powertrain.own_limits(p, &inp.derate);
+        let (front_prop, front_regen) = self.powertrain.axle_availability_from(&own, 0);
+        let (rear_prop, rear_regen) = self.powertrain.axle_availability_from(&own, 1);
         let avail = torque_availability(
             accel,
             front_prop + rear_prop,
@@ -245,7 +246,7 @@ impl Model {
         out.yaw_moment_request = yaw.moment_request;
         out.ref_speed = ref_speed;
         out.wheel_request = if inp.external_request { inp.torque_request } else { arbitrated };
-        self.powertrain.control(p, &out.wheel_request, &inp.derate, inp.p_discharge, inp.p_charge);
+        self.powertrain.control_with(p, &own, &out.wheel_request, &inp.derate, inp.p_discharge, inp.p_charge);
     }
 
     /// Advances from `t` (must be the FMU's time) by `h`. No allocation.

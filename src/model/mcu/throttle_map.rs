@@ -288,9 +288,11 @@ fn knots(lo: f64, hi: f64, inner: &[f64]) -> Vec<f64> {
 
 /// Cell index `i` (so `axis[i] <= x <= axis[i+1]`) and fraction in [0, 1]
 /// for an `x` already clamped to the axis range.
-fn locate(axis: &[f64], x: f64) -> (usize, f64) {
+fn locate(axis: &[f64], x: f64, hint: usize) -> (usize, f64) {
     let n = axis.len();
-    let i = axis.partition_point(|&a| a <= x).saturating_sub(1).min(n - 2);
+    // the cell the search below would find: the last node ≤ x, within [0, n − 2]
+    let is_cell = |h: usize| h <= n - 2 && (h == 0 || axis[h] <= x) && (h == n - 2 || x < axis[h + 1]);
+    let i = if is_cell(hint) { hint } else { axis.partition_point(|&a| a <= x).saturating_sub(1).min(n - 2) };
     let t = ((x - axis[i]) / (axis[i + 1] - axis[i])).clamp(0.0, 1.0);
     (i, t)
 }
@@ -321,6 +323,20 @@ pub struct ThrottleMap {
     speed_kmh: Vec<f64>,
     /// `values[j * speed_kmh.len() + i]` = request at `pedal[j]`, `speed_kmh[i]`.
     values: Vec<f64>,
+    /// The cells of the last lookup (pedal, speed): the inputs move little from one tick to
+    /// the next, so the search usually ends at once.
+    hint: Hint,
+}
+
+/// The last cell indices of a lookup. Not part of the map's value: equal maps stay equal
+/// whatever was looked up.
+#[derive(Debug, Clone, Default)]
+struct Hint(std::cell::Cell<(usize, usize)>);
+
+impl PartialEq for Hint {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 impl ThrottleMap {
@@ -382,7 +398,7 @@ impl ThrottleMap {
                 }
             }
         }
-        Ok(Self { pedal, speed_kmh, values })
+        Ok(Self { pedal, speed_kmh, values, hint: Hint::default() })
     }
 
     /// Acceleration request [-] (fraction of available torque) at `pedal`
@@ -392,8 +408,10 @@ impl ThrottleMap {
         let p = if pedal.is_nan() { 0.0 } else { pedal.clamp(0.0, 1.0) };
         let v_max = self.speed_kmh[self.speed_kmh.len() - 1];
         let v = if speed_kmh.is_nan() { 0.0 } else { speed_kmh.clamp(0.0, v_max) };
-        let (j, tp) = locate(&self.pedal, p);
-        let (i, tv) = locate(&self.speed_kmh, v);
+        let (hj, hi) = self.hint.0.get();
+        let (j, tp) = locate(&self.pedal, p, hj);
+        let (i, tv) = locate(&self.speed_kmh, v, hi);
+        self.hint.0.set((j, i));
         let r0 = lerp_ab(self.node(j, i), self.node(j, i + 1), tv);
         let r1 = lerp_ab(self.node(j + 1, i), self.node(j + 1, i + 1), tv);
         lerp_t(r0, r1, tp)
@@ -793,6 +811,34 @@ mod tests {
         );
         assert_eq!(err(|p| p.eco.pos_curve3_kmh = 250.0), "Prop.EcoPosCurve3 must be ≤ MaxSpeed (200 km/h), got 250");
         // each parameter's own range is the variable table's (fmu::params tests)
+    }
+
+    /// The hint (the last lookup's cell) never changes a result: from any hint, the cell and
+    /// fraction are the search's, also on coinciding knots and at the ends.
+    #[test]
+    fn the_lookup_hint_changes_no_result() {
+        let axes: [&[f64]; 3] = [&[0.0, 0.15, 0.15, 0.5, 1.0], &[0.0, 25.0, 60.0, 60.0, 200.0], &[0.0, 1.0]];
+        let mut rng = Rng(7);
+        for axis in axes {
+            let (lo, hi) = (axis[0], axis[axis.len() - 1]);
+            let mut xs: Vec<f64> = axis.to_vec();
+            xs.extend((0..500).map(|_| rng.f(lo, hi)));
+            for x in xs {
+                let want = locate(axis, x, usize::MAX);
+                for h in 0..axis.len() + 1 {
+                    let got = locate(axis, x, h);
+                    assert!(got.0 == want.0 && got.1.to_bits() == want.1.to_bits(), "{axis:?} {x} {h}");
+                }
+            }
+        }
+        // a map looked up in any order gives the same values, and equal maps stay equal
+        let m = ThrottleMap::new(&defaults(), DrivingMode::Sport).unwrap();
+        let fresh = m.clone();
+        let pts: Vec<(f64, f64)> = (0..2000).map(|_| (rng.f(-0.1, 1.1), rng.f(-5.0, 250.0))).collect();
+        let a: Vec<u64> = pts.iter().map(|(p, v)| m.lookup(*p, *v).to_bits()).collect();
+        let b: Vec<u64> = pts.iter().rev().map(|(p, v)| fresh.lookup(*p, *v).to_bits()).collect();
+        assert!(a.iter().eq(b.iter().rev()));
+        assert_eq!(m, fresh);
     }
 
     #[test]

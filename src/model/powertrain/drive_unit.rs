@@ -117,8 +117,11 @@ impl Physics {
     /// Torque this unit exerts on the body about y: minus the torque it sends into the shaft and
     /// minus the rate of change of the rotor's angular momentum (rotor axis parallel to the wheel
     /// axis, turning the same way as the wheels).
+    ///
+    /// J·ω' = T_EM − T_s/i, so this is −(T_s + T_EM − T_s/i), without the division by J.
     pub fn body_torque(&self, x: &State, w_w: f64) -> f64 {
-        -(self.shaft_torque(x, w_w) + self.j * self.rotor_accel(x, w_w))
+        let t_s = self.shaft_torque(x, w_w);
+        -(t_s + (x[0] - transmission::input_torque(self.ratio, t_s)))
     }
 }
 

@@ -23,6 +23,9 @@ use crate::model::vars::{Outputs, Params};
 const SLOT_SINGLE: [usize; 2] = [0, 1];
 const SLOT_DUAL: [[usize; 2]; 2] = [[2, 3], [4, 5]];
 
+/// Per drive unit (front units, then rear): (motoring, generating) torque limit at the rotor, N m.
+pub type OwnLimits = [(f64, f64); MAX_UNITS];
+
 /// The drive units of both axles and the battery energy counter.
 #[derive(Clone, Debug)]
 pub struct Powertrain {
@@ -72,16 +75,67 @@ impl Powertrain {
     /// Reads the tunable motor limits from `p` each tick; `derate` (positions F R FL FR RL RR)
     /// scales each motor's capability (fault injection).
     pub fn control(&mut self, p: &Params, req: &[f64; 4], derate: &[f64; 6], p_discharge: f64, p_charge: f64) {
-        // Requested power per unit: what the motor would deliver of its request on its own
-        // limits, so a share of the battery limit that a motor could not use is not lost.
-        let mut p_req = [0.0; MAX_UNITS];
+        let own = self.own_limits(p, derate);
+        self.control_with(p, &own, req, derate, p_discharge, p_charge);
+    }
+
+    /// Each motor's own (motoring, generating) torque limits at its present speed, derated, in
+    /// unit order (front units, then rear): what both the availability and the control of a
+    /// tick use, computed once.
+    pub fn own_limits(&self, p: &Params, derate: &[f64; 6]) -> OwnLimits {
         let mut own = [(0.0, 0.0); MAX_UNITS];
         let mut n = 0;
         for (a, axle) in self.axles.iter().enumerate() {
             for (k, unit) in axle.units().iter().enumerate() {
                 let m = &derated(&axle_params(p, a).motor, derate[slot(axle, a, k)]);
-                let t_req = transmission::input_torque(unit.physics.ratio, axle.unit_request(k, pair(req, a)));
                 own[n] = motor::limits(m, unit.speed(), m.p_max, m.p_max);
+                n += 1;
+            }
+        }
+        own
+    }
+
+    /// [`Powertrain::axle_availability`] from limits of [`Powertrain::own_limits`].
+    pub fn axle_availability_from(&self, own: &OwnLimits, axle: usize) -> (f64, f64) {
+        let first = if axle == 0 { 0 } else { self.axles[0].n_motor() };
+        let a = &self.axles[axle];
+        let unit = |k: usize| {
+            let u = &a.units()[k];
+            let (i, w, (motoring, generating)) = (u.physics.ratio, u.speed(), own[first + k]);
+            // what motor::apply gives for an unbounded request either way: forward torque is
+            // motoring when the rotor turns forward (or stands), backward torque when it turns
+            // backward
+            let forward = if w >= 0.0 { motoring } else { generating };
+            let backward = if w <= 0.0 { motoring } else { generating };
+            (forward * i, -backward * i)
+        };
+        match a {
+            Axle::Unpowered => (0.0, 0.0),
+            Axle::Single(_) => unit(0),
+            Axle::Dual(_) => {
+                let (l, r) = (unit(0), unit(1));
+                (2.0 * l.0.min(r.0), 2.0 * l.1.max(r.1))
+            }
+        }
+    }
+
+    /// [`Powertrain::control`] with the tick's [`Powertrain::own_limits`].
+    pub fn control_with(
+        &mut self,
+        p: &Params,
+        own: &OwnLimits,
+        req: &[f64; 4],
+        derate: &[f64; 6],
+        p_discharge: f64,
+        p_charge: f64,
+    ) {
+        // Requested power per unit: what the motor would deliver of its request on its own
+        // limits, so a share of the battery limit that a motor could not use is not lost.
+        let mut p_req = [0.0; MAX_UNITS];
+        let mut n = 0;
+        for (a, axle) in self.axles.iter().enumerate() {
+            for (k, unit) in axle.units().iter().enumerate() {
+                let t_req = transmission::input_torque(unit.physics.ratio, axle.unit_request(k, pair(req, a)));
                 p_req[n] = motor::apply(t_req, unit.speed(), own[n]) * unit.speed();
                 n += 1;
             }
@@ -129,23 +183,7 @@ impl Powertrain {
     /// symmetric (moving torque across would make a yaw moment nobody asked for), so that is what
     /// it can deliver.
     pub fn axle_availability(&self, p: &Params, axle: usize, derate: &[f64; 6]) -> (f64, f64) {
-        const ASK: f64 = 1e12; // more than any motor gives: the limit decides
-        let a = &self.axles[axle];
-        let unit = |k: usize| {
-            let u = &a.units()[k];
-            let m = &derated(&axle_params(p, axle).motor, derate[slot(a, axle, k)]);
-            let (i, w) = (u.physics.ratio, u.speed());
-            let lims = motor::limits(m, w, m.p_max, m.p_max);
-            (motor::apply(ASK, w, lims) * i, motor::apply(-ASK, w, lims) * i)
-        };
-        match a {
-            Axle::Unpowered => (0.0, 0.0),
-            Axle::Single(_) => unit(0),
-            Axle::Dual(_) => {
-                let (l, r) = (unit(0), unit(1));
-                (2.0 * l.0.min(r.0), 2.0 * l.1.max(r.1))
-            }
-        }
+        self.axle_availability_from(&self.own_limits(p, derate), axle)
     }
 
     /// Electrical power of all motors (lossless: T_EM · ω_m), W.
