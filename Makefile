@@ -63,7 +63,7 @@ test: setup fmu
 
 # Memory safety: valgrind on a Rust host that loads the packaged FMU (tests/host.rs),
 # on the call-sequence fuzzer in process (300 sequences), and on an fmpy run of the FMU
-# (tests_py/memcheck_fmpy.py; the interpreter's own noise is suppressed by valgrind/python.supp,
+# (cosim/memcheck_fmpy.py; the interpreter's own noise is suppressed by valgrind/python.supp,
 # which never matches a frame of the FMU). Fails on any error or definitely lost block.
 VALGRIND := valgrind --error-exitcode=1 --leak-check=full --errors-for-leak-kinds=definite --show-leak-kinds=definite
 memcheck: sysdeps venv fmu
@@ -74,15 +74,16 @@ memcheck: sysdeps venv fmu
 		echo "== valgrind: tests/$$t.rs ($$bin)"; \
 		FUZZ_CASES=300 $(VALGRIND) $$bin --test-threads=1; \
 	done
-	@echo "== valgrind: fmpy run (tests_py/memcheck_fmpy.py)"
-	PYTHONMALLOC=malloc $(VALGRIND) --suppressions=valgrind/python.supp $(PY) tests_py/memcheck_fmpy.py
+	@echo "== valgrind: fmpy run (cosim/memcheck_fmpy.py)"
+	PYTHONMALLOC=malloc $(VALGRIND) --suppressions=valgrind/python.supp $(PY) -m cosim.memcheck_fmpy
 
+# The Python programs are modules of the package cosim/, run from the repository root.
 demo: venv fmu
-	$(PY) tests_py/demo.py
+	$(PY) -m cosim.demo
 
 # Throttle-map pictures (report figures 5 and 7), read from the FMU: out/maps/
 maps: venv fmu
-	$(PY) tests_py/maps.py
+	$(PY) -m cosim.maps
 
 # Real-time benchmark: the packaged FMU through fmpy (20 s maneuver), then the Rust host
 # that dlopens it and steps it 10^6 times per layout and step size; table in out/bench.md.

@@ -31,7 +31,7 @@ from libcosimpy.CosimManipulator import CosimManipulator
 from libcosimpy.CosimObserver import CosimObserver
 from libcosimpy.CosimSlave import CosimLocalSlave
 
-from conftest import LAYOUTS, OUTPUTS, WHEELS, FMU2LoggedSlave, run_steps
+from fmu_helpers import LAYOUTS, OUTPUTS, WHEELS, FMU2LoggedSlave, run_steps
 
 STEP_NS = 1_000_000
 H = 1e-3  # = STEP_NS ns

@@ -1,10 +1,10 @@
 """The model-in-the-loop (MiL) co-simulation two ways, (a) and (b), same answer.
 
-(a) tests_py/vehicle/cosim.py `run_maneuver`: EvPropulsion.fmu as an fmpy FMU2Slave and the
-    CommonRoad chassis (vehicle.Chassis) in one Python loop at 1 ms.
-(b) tests_py/vehicle_fmu/: the same chassis built into a co-simulation FMU with pythonfmu 0.7.0
+(a) cosim/loop.py `run_maneuver`: EvPropulsion.fmu as an fmpy FMU2Slave and the
+    CommonRoad chassis (cosim.Chassis) in one Python loop at 1 ms.
+(b) cosim/chassis_fmu/: the same chassis built into a co-simulation FMU with pythonfmu 0.7.0
     (CommonRoadChassis.fmu, built here into a temporary directory), and both FMUs in DNV/OSP
-    libcosim (libcosimpy 0.0.6), connected by tests_py/vehicle_fmu/SystemStructure.ssd, loaded with
+    libcosim (libcosimpy 0.0.6), connected by cosim/chassis_fmu/SystemStructure.ssd, loaded with
     `CosimExecution.from_ssp_file` (libcosimpy 0.0.6 reads SSP; the same connections made with
     `connect_real_variables` give the identical run, checked below).
 
@@ -24,7 +24,7 @@ an ulp at some steps.
 
 1. Exact identity where the coupling is identical: (a)'s own loop, run with a chassis that holds
    the torques for one step and steps with libcosim's h_k (JacobiChassis, patched into
-   vehicle.cosim for the run), reproduces (b) bit for bit, every column, every step - so (b)
+   cosim.loop for the run), reproduces (b) bit for bit, every column, every step - so (b)
    differs from (a) by the coupling and nothing else (no lost start value, sign or unit).
 2. (a) vs (b), tolerance derived from that delay: delaying the torque by h shifts the car's
    response by about one step, so the speed differs by about h |ax| (checked: vx_b(t_k) is 4 to 10
@@ -47,10 +47,10 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
-import vehicle.cosim as cosim_a
-from vehicle import Chassis, FmuHandle, load_maneuver, run_maneuver
-from vehicle_fmu import build_chassis_fmu, connections, run_maneuver_libcosim, ssd_text
-from vehicle_fmu.cosim_libcosim import STEP_NS
+import cosim.loop as cosim_a
+from cosim import Chassis, FmuHandle, load_maneuver, run_maneuver
+from cosim.chassis_fmu import build_chassis_fmu, connections, run_maneuver_libcosim, ssd_text
+from cosim.chassis_fmu.libcosim import STEP_NS
 
 WHEELS = ("FL", "FR", "RL", "RR")
 H = 1e-3
@@ -74,7 +74,7 @@ def evp(fmu_path):
 
 
 class JacobiChassis(Chassis):
-    """vehicle.Chassis stepped the way libcosim steps the chassis FMU: with the torques given one
+    """cosim.Chassis stepped the way libcosim steps the chassis FMU: with the torques given one
     step earlier (the FMU's outputs after initialization, 0, at the first step) and the step size
     h_k = t_k+1 - t_k of libcosim's nanosecond clock."""
 
@@ -104,7 +104,7 @@ def maneuver(path, run, duration):
 
 
 def test_chassis_fmu_interface_matches_the_system(chassis_fmu, variables, fmu_path):
-    """The built FMU passes `fmpy validate` (vehicle_fmu adds the ModelStructure pythonfmu 0.7.0
+    """The built FMU passes `fmpy validate` (cosim.chassis_fmu adds the ModelStructure pythonfmu 0.7.0
     leaves out); every connection of SystemStructure.ssd is an output of one FMU to an input of
     the other, both Real."""
     from fmpy.validation import validate_fmu

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from conftest import WHEELS, run_steps
+from fmu_helpers import WHEELS, run_steps
 
 OUT = [f"PT.W{w}.Trq_Drive" for w in WHEELS] + ["PT.Trq_Supp2Bdy1.y", "Battery.Energy", "TM.SlipControl.RL",
                                                  "TM.L2R.Rear", "MCU.TorqueDemand"]

@@ -20,7 +20,7 @@ the last second of a 3 s run.
 import numpy as np
 import pytest
 
-from conftest import (
+from fmu_helpers import (
     ALL_MOTOR_POS,
     LAYOUTS,
     MOTORS_PER_AXLE,

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from conftest import FMI_ERROR, WHEELS, FMU2LoggedSlave, col, run_steps
+from fmu_helpers import FMI_ERROR, WHEELS, FMU2LoggedSlave, col, run_steps
 
 H = 1e-3
 N = 120  # steps per run

@@ -1,6 +1,6 @@
 """Vehicle maneuvers of report section 5 (5.1.1 and 5.2): the FMU in closed loop with the
-third-party CommonRoad multi-body chassis (tests_py/vehicle/), one data file per case in
-tests_py/maneuvers/.
+third-party CommonRoad multi-body chassis (cosim/chassis.py), one data file per case in
+cosim/maneuvers/.
 
 First the chassis wrapper alone (no FMU): the transcribed right-hand side equals CommonRoad's,
 a constant drive torque accelerates the car as Newton says, split-mu, gradient and drag act as
@@ -17,10 +17,9 @@ import random
 import numpy as np
 import pytest
 
-from conftest import FMU_PATH, WHEELS
-from vehicle import Chassis, Road, SpinOut, load_maneuver, maneuver_files, run_cases
-from vehicle.chassis import _P, mb_rhs
-from vehicle.metrics import (
+from cosim import Chassis, Road, SpinOut, load_maneuver, maneuver_files, run_cases
+from cosim.chassis import _P, mb_rhs
+from cosim.metrics import (
     EXPECTED_SPIN_OUT,
     allowed_slip,
     band_excess,
@@ -35,6 +34,7 @@ from vehicle.metrics import (
     yaw_rate_reference,
     yaw_rate_rms_error,
 )
+from fmu_helpers import FMU_PATH, WHEELS
 
 KMH = 3.6
 
@@ -459,7 +459,7 @@ LIMIT_CYCLE_RUNS = [("5212a_split_awd2x2", "active")] + [(c, "with") for c in SL
 
 @pytest.mark.parametrize("case,run", LIMIT_CYCLE_RUNS)
 def test_slip_settles_into_the_band_within_03_s_without_overshoot(results, case, run):
-    """Per engagement of a wheel's slip controller (vehicle.metrics.settling): within 0.3 s the
+    """Per engagement of a wheel's slip controller (cosim.metrics.settling): within 0.3 s the
     slip stays within the allowed slip +/- 0.03 until the episode ends (release, patch left, end
     of the run), and it never rises more than 0.1 above the allowed slip. Measured (full runs,
     worst episode, settle / overshoot): the FMU before the smoother release: 5212a active RL/RR
@@ -624,7 +624,7 @@ def test_tv_off_and_open_loop_ask_no_yaw_moment(yaw_results):
 
 
 def test_reference_yaw_rate_is_the_formula_in_every_run(yaw_results):
-    """TV.YawRateRef (computed also with the loop off) against vehicle.metrics' formula with the
+    """TV.YawRateRef (computed also with the loop off) against cosim.metrics' formula with the
     run's parameters, in closed loop through the FMU's first-order lag (TV.RefTimeConstant):
     equal within 1e-6 rad/s + 1e-4 of the largest reference."""
     for (case, run), r in yaw_results.items():

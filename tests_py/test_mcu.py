@@ -4,17 +4,15 @@ The throttle-map invariants are checked on the FMU's own output `MCU.AccelReques
 pedal → wheel-torque chain on `TM.WheelRequest.*` and `PT.W*.Trq_Drive`.
 """
 
-import os
-
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-import maps
+from cosim import maps
+from fmu_helpers import FMU_PATH
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-FMU = os.path.join(os.path.dirname(HERE), "target", "fmu", "EvPropulsion.fmu")
+FMU = str(FMU_PATH)
 R = 0.344
 WHEELS = ["FL", "FR", "RL", "RR"]
 

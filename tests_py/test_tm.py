@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import DEFAULTS, WHEELS, run_steps
+from fmu_helpers import DEFAULTS, WHEELS, run_steps
 
 P = DEFAULTS
 K = P["TV_gain_params"]

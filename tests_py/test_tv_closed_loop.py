@@ -5,7 +5,7 @@ to give the controller a yaw-rate error.
 Expected values are written here from the documented formulas (README; the header of
 src/model/torque/yaw_control.rs), independently of the Rust code:
 - reference: TV.YawRateRef = vx delta / (L + K_us vx^2), delta = SWA / Steering_ratio,
-  |TV.YawRateRef| <= TV.MuMax g / vx (vehicle.metrics.yaw_rate_reference_formula), in steady state
+  |TV.YawRateRef| <= TV.MuMax g / vx (cosim.metrics.yaw_rate_reference_formula), in steady state
   (an FMU with TV.RefTimeConstant lags it by a first order; set to 0 here where not tested);
 - yaw moment TV.YawMomentRequest (+ left) = TV.YawRate_ff J_z dr_ref/dt + PI(r_ref - r), none below
   TV.SpeedDeadBand and in reverse, the integral held at what the wheels can give;
@@ -22,8 +22,8 @@ import math
 import numpy as np
 import pytest
 
-from conftest import DEFAULTS, WHEELS, run_steps
-from vehicle.metrics import G, yaw_rate_reference_formula
+from cosim.metrics import G, yaw_rate_reference_formula
+from fmu_helpers import DEFAULTS, WHEELS, run_steps
 
 P = DEFAULTS
 VP = P["VehicleParams"]

@@ -13,7 +13,7 @@ import zipfile
 
 import pytest
 
-from conftest import ALL_MOTOR_POS, ROOT, WHEELS
+from fmu_helpers import ALL_MOTOR_POS, ROOT, WHEELS
 
 BIN = pathlib.Path(sys.executable).parent
 

@@ -16,8 +16,8 @@ import math
 import numpy as np
 import pytest
 
-from conftest import DEFAULTS, WHEELS, run_steps
-from vehicle.metrics import G  # the FMU's standard gravity
+from cosim.metrics import G  # the FMU's standard gravity
+from fmu_helpers import DEFAULTS, WHEELS, run_steps
 
 P = DEFAULTS
 VP = P["VehicleParams"]

@@ -19,7 +19,7 @@
 //!
 //! # At the limit
 //! Two rules keep the closed loop from spinning the car where its tyres are saturated (the
-//! sine with dwell and the ramp past the limit in `tests_py/maneuvers/` spin without them):
+//! sine with dwell and the ramp past the limit in `cosim/maneuvers/` spin without them):
 //! - `TV.OversteerFrontOnly`: a moment against the yaw rate (the car yaws more than the
 //!   reference: oversteer) is made by the front axle alone when it has two motors, the outer
 //!   front wheel braking and the inner one driving, as an electronic stability control brakes

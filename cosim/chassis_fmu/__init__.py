@@ -1,20 +1,21 @@
-"""Way (b) of the MiL co-simulation (tests_py/test_cosim_fmu.py): the CommonRoad chassis of tests_py/vehicle/
+"""Way (b) of the MiL co-simulation (tests_py/test_cosim_fmu.py): the CommonRoad chassis of cosim/chassis.py
 as a pythonfmu co-simulation FMU, connected to EvPropulsion.fmu in DNV/OSP libcosim (libcosimpy
 0.0.6), the connections in an SSP system structure file (SystemStructure.ssd, next to this file).
 
-    from vehicle_fmu import build_chassis_fmu, make_system, run_maneuver_libcosim
+    from cosim.chassis_fmu import build_chassis_fmu, make_system, run_maneuver_libcosim
     chassis_fmu = build_chassis_fmu(out_dir)                   # runs `pythonfmu build`
-    res = run_maneuver_libcosim(man, evp_fmu, chassis_fmu)     # a vehicle.Result, like way (a)
+    res = run_maneuver_libcosim(man, evp_fmu, chassis_fmu)     # a cosim.Result, like way (a)
 
-The chassis FMU is built at test time (not committed): `build_chassis_fmu` stages chassis_slave.py,
-a package `vehicle` made of vehicle/chassis.py and vehicle/maneuver.py (without the fmpy loop of
-vehicle/cosim.py, so the FMU needs only numpy and commonroad-vehicle-models in its host) and the
-maneuver files, and runs `python -m pythonfmu build` on them. pythonfmu 0.7.0 ships the prebuilt
+The chassis FMU is built when needed (not committed; the tests build it into a temporary
+directory): `build_chassis_fmu` stages chassis_slave.py and a package `cosim` made of
+cosim/chassis.py, cosim/maneuver.py and the maneuver files cosim/maneuvers/ (without the fmpy loop
+of cosim/loop.py, so the FMU needs only numpy and commonroad-vehicle-models in its host), and runs
+`python -m pythonfmu build` on them. pythonfmu 0.7.0 ships the prebuilt
 FMI wrapper library (binaries/linux64, win64), so no compiler or cmake is needed. The build then
 completes the ModelStructure pythonfmu leaves out (outputs without direct feedthrough,
 InitialUnknowns), so the FMU passes `fmpy validate`.
 
-Coupling (see cosim_libcosim.py and tests_py/test_cosim_fmu.py): libcosim's fixed-step master is
+Coupling (see libcosim.py and tests_py/test_cosim_fmu.py): libcosim's fixed-step master is
 Jacobi - every slave steps [t_k, t_k+1] with the inputs it was given at t_k, then outputs are
 transferred - so the chassis integrates each step with the torques the FMU had at t_k, one step
 older than in way (a)'s Gauss-Seidel loop.
@@ -26,12 +27,12 @@ import subprocess
 import sys
 
 HERE = pathlib.Path(__file__).resolve().parent
-TESTS_PY = HERE.parent
+PACKAGE = HERE.parent  # cosim/
 SSD = HERE / "SystemStructure.ssd"
 MODEL_IDENTIFIER = "CommonRoadChassis"
 
-_FMU_INIT = '''"""The chassis side of tests_py/vehicle/ as packed into the CommonRoadChassis FMU (chassis and
-maneuver files only; the fmpy loop of vehicle/cosim.py is not needed inside the FMU)."""
+_FMU_INIT = '''"""The chassis side of the cosim package as packed into the CommonRoadChassis FMU (chassis.py,
+maneuver.py and the maneuver files only; the fmpy loop of cosim/loop.py is not needed inside the FMU)."""
 '''
 
 
@@ -43,17 +44,18 @@ def build_chassis_fmu(dest, python=None):
     stage = dest / "chassis_fmu_src"
     if stage.exists():
         shutil.rmtree(stage)
-    (stage / "vehicle").mkdir(parents=True)
+    pkg = stage / "cosim"
+    pkg.mkdir(parents=True)
     shutil.copy2(HERE / "chassis_slave.py", stage / "chassis_slave.py")
     for f in ("chassis.py", "maneuver.py"):
-        shutil.copy2(TESTS_PY / "vehicle" / f, stage / "vehicle" / f)
-    (stage / "vehicle" / "__init__.py").write_text(_FMU_INIT)
-    shutil.copytree(TESTS_PY / "maneuvers", stage / "maneuvers")
+        shutil.copy2(PACKAGE / f, pkg / f)
+    (pkg / "__init__.py").write_text(_FMU_INIT)
+    shutil.copytree(PACKAGE / "maneuvers", pkg / "maneuvers")
     cmd = [
         python or sys.executable, "-m", "pythonfmu", "build",
         "-f", str(stage / "chassis_slave.py"),
         "-d", str(dest),
-        str(stage / "vehicle"), str(stage / "maneuvers"),
+        str(pkg),
     ]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True)
     fmu = dest / f"{MODEL_IDENTIFIER}.fmu"
@@ -100,7 +102,7 @@ def ssd_text(evp_fmu):
     from fmpy import read_model_description
 
     names = {v.name for v in read_model_description(str(evp_fmu), validate=False).modelVariables}
-    from .cosim_libcosim import OPTIONAL_INPUTS
+    from .libcosim import OPTIONAL_INPUTS
 
     drop = [n for n in OPTIONAL_INPUTS if n not in names]
     lines = SSD.read_text().splitlines(keepends=True)
@@ -124,6 +126,6 @@ def make_system(dest, evp_fmu, chassis_fmu):
     return dest
 
 
-from .cosim_libcosim import CONNECTIONS, connections, run_maneuver_libcosim  # noqa: E402
+from .libcosim import CONNECTIONS, connections, run_maneuver_libcosim  # noqa: E402
 
 __all__ = ["CONNECTIONS", "SSD", "build_chassis_fmu", "connections", "make_system", "run_maneuver_libcosim", "ssd_text"]

@@ -1,6 +1,6 @@
 """fmpy run of the packaged FMU for `make memcheck` (its third part, after tests/host.rs and
 tests/fuzz_calls.rs): run under valgrind, it must report no memory error and no definitely lost
-block. Not a pytest module (no test_ prefix): the Makefile runs it as a script.
+block. A program, not a pytest module: the Makefile runs it as `python -m cosim.memcheck_fmpy`.
 
 What it does: two instances alive at once (one of them freed early), every layout, the internal
 chain and external requests, rejected calls (NaN input, out-of-range parameter, illegal order,
@@ -8,7 +8,6 @@ unknown value reference, bad ParamsFile) whose messages go through fmpy's logger
 inputs (clamped with a warning), strings read back, reset and rerun, fmpy.simulate_fmu.
 """
 
-import pathlib
 import shutil
 import sys
 import tempfile
@@ -17,10 +16,10 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-FMU = ROOT / "target" / "fmu" / "EvPropulsion.fmu"
+from .chassis import WHEELS
+from .paths import FMU_PATH as FMU
+
 LAYOUTS = ("default.toml", "rwd.toml", "fwd.toml", "awd_1x1.toml", "awd_2x2.toml", "trimotor_1f2r.toml")
-WHEELS = ("FL", "FR", "RL", "RR")
 H = 1e-3
 
 def expect_error(call, *args):

@@ -18,11 +18,11 @@ initialization (0 N.m here, as in way (a)'s row 0; test_cosim_fmu checks it). Th
 hands both slaves is h_k = double(t_k+1) - double(t_k) from its integer-nanosecond clock: 1 ms give
 or take an ulp (it matters for bit-identity only).
 
-Start values are set as in vehicle.cosim.run_maneuver: ParamsFile (the layout), the chassis's
+Start values are set as in cosim.loop.run_maneuver: ParamsFile (the layout), the chassis's
 vehicle parameters, the maneuver's [fmu] table, pedal and steering at t = 0; the chassis FMU gets
 the maneuver file and run (it reads road, v0, parameter set, steering ratio and brakes from it).
 
-The result is a vehicle.cosim.Result with run_maneuver's column names (chassis columns from the
+The result is a cosim.loop.Result with run_maneuver's column names (chassis columns from the
 chassis FMU's outputs, FMU columns from EvPropulsion), row k at t_k, so the two ways compare
 column by column.
 """
@@ -36,7 +36,8 @@ import time
 
 import numpy as np
 
-WHEELS = ("FL", "FR", "RL", "RR")
+from ..chassis import WHEELS
+
 STEP_NS = 1_000_000
 
 # (propulsion variable, chassis variable): torques to the chassis, chassis state to the FMU
@@ -95,7 +96,7 @@ def _initial(ex, idx, var, name, value):
 
 def _check_chassis_side(man, short):
     """The chassis FMU reads the maneuver file itself: it must describe the chassis as `man` does."""
-    from vehicle.maneuver import load_maneuver
+    from ..maneuver import load_maneuver
 
     other = load_maneuver(f"{man.case}.toml", short=short)[man.run]
     for k in ("parameter_set", "steering_ratio", "v0", "road", "brake_release_below"):
@@ -107,8 +108,8 @@ def _check_chassis_side(man, short):
 
 
 def run_maneuver_libcosim(man, evp_fmu, chassis_fmu, ssp=True, short=False, workdir=None, substeps=0):
-    """Runs one Maneuver (`man`, from vehicle.load_maneuver(file, short)) through EvPropulsion.fmu
-    (path) and the chassis FMU (path) in libcosim; returns a vehicle.cosim.Result (run = man.run,
+    """Runs one Maneuver (`man`, from cosim.load_maneuver(file, short)) through EvPropulsion.fmu
+    (path) and the chassis FMU (path) in libcosim; returns a cosim.loop.Result (run = man.run,
     status "ok" or why it stopped). ssp: load the system from SystemStructure.ssd (True) or make
     the same connections through the API (False). substeps: the chassis's RK4 substeps (0 = auto).
     Row 0 (t = 0): the chassis's start state; the FMU columns and trq_applied.* are NaN there
@@ -119,9 +120,8 @@ def run_maneuver_libcosim(man, evp_fmu, chassis_fmu, ssp=True, short=False, work
     from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
 
-    from vehicle.chassis import Chassis
-    from vehicle.cosim import FMU_OUTPUTS, Result
-
+    from ..chassis import Chassis
+    from ..loop import FMU_OUTPUTS, Result
     from . import make_system
 
     wall0 = time.perf_counter()

@@ -1,7 +1,8 @@
-"""`make demo`: the report's section-5 maneuvers (5.1.1 main control unit, 5.2 complete vehicle)
-run through the packaged EvPropulsion FMU in closed loop with the third-party CommonRoad
-multi-body chassis (tests_py/vehicle/, fmpy FMU2Slave at 1 ms), one data file per case in
-tests_py/maneuvers/ (full durations; `make test` runs their [short] variants with assertions).
+"""`make demo` (`python -m cosim.demo` from the repository root): the report's section-5 maneuvers
+(5.1.1 main control unit, 5.2 complete vehicle) run through the packaged EvPropulsion FMU in closed
+loop with the third-party CommonRoad multi-body chassis (cosim/chassis.py, fmpy FMU2Slave at 1 ms),
+one data file per case in cosim/maneuvers/ (full durations; `make test` runs their [short] variants
+with assertions).
 
 Prints a table (case, metric, the two runs of the case, the report's value where it gives one),
 writes one PNG per case in the style of the report's figures (wheel torques, slips, wheel and
@@ -22,10 +23,9 @@ import numpy as np
 matplotlib.use("Agg")  # before pyplot: no display needed
 import matplotlib.pyplot as plt
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from vehicle import load_maneuver, maneuver_files, run_cases
-from vehicle.chassis import load_parameters
-from vehicle.metrics import (
+from . import WHEELS, load_maneuver, maneuver_files, run_cases
+from .chassis import load_parameters
+from .metrics import (
     EXPECTED_SPIN_OUT,
     band_excess,
     low_mu_wheels,
@@ -40,9 +40,8 @@ from vehicle.metrics import (
     yaw_rate_reference,
     yaw_rate_rms_error,
 )
+from .paths import FMU_PATH, ROOT
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-WHEELS = ("FL", "FR", "RL", "RR")
 KMH = 3.6
 # what the report says in numbers (section 5), by case and metric
 REPORT = {
@@ -347,7 +346,7 @@ def write_index(out, cases, table, wall):
         "td,th{border:1px solid #ccc;padding:2px 6px;font-size:13px}img{max-width:100%}</style></head><body>",
         "<h1>EvPropulsion: report section 5 maneuvers with the CommonRoad multi-body chassis</h1>",
         f"<p>fmpy FMU2Slave + CommonRoad vehicle_dynamics_mb (parameter set 2) at 1 ms; {wall:.0f} s wall time."
-        " Maneuver files: <code>tests_py/maneuvers/</code>.</p>",
+        " Maneuver files: <code>cosim/maneuvers/</code>.</p>",
         "<table><tr><th>case</th><th>metric</th><th>run A</th><th>run B</th><th>report</th></tr>",
     ]
     for row in table:
@@ -365,7 +364,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
         "--fmu",
-        default=os.environ.get("EVPROPULSION_FMU", str(ROOT / "target" / "fmu" / "EvPropulsion.fmu")),
+        default=str(FMU_PATH),
         help="the FMU (default: $EVPROPULSION_FMU, else target/fmu/EvPropulsion.fmu)",
     )
     ap.add_argument("--out", default=str(ROOT / "out" / "report"))

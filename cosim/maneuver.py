@@ -1,4 +1,4 @@
-"""Maneuvers as data: one TOML file per report case in tests_py/maneuvers/.
+"""Maneuvers as data: one TOML file per report case in cosim/maneuvers/.
 
 A file (every key but `title`, `layout`, `duration` and `pedal` optional):
 
@@ -62,7 +62,8 @@ import numpy as np
 
 from .chassis import Road
 
-MANEUVER_DIR = pathlib.Path(__file__).resolve().parents[1] / "maneuvers"
+# next to this file, in the repository and in the chassis FMU (chassis_fmu.build_chassis_fmu) alike
+MANEUVER_DIR = pathlib.Path(__file__).resolve().parent / "maneuvers"
 
 
 def maneuver_files():

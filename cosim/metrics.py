@@ -2,14 +2,14 @@
 on the low-mu patch, the allowed slip band, how far above it the slip stays, and per engagement of
 the controller how fast the slip settles into the band and how far it overshoots (limit cycle)."""
 
-import pathlib
 import tomllib
 
 import numpy as np
 
-WHEELS = ("FL", "FR", "RL", "RR")
+from .chassis import WHEELS
+from .paths import PARAMS_DIR
 
-with open(pathlib.Path(__file__).resolve().parents[2] / "params" / "default.toml", "rb") as _f:
+with open(PARAMS_DIR / "default.toml", "rb") as _f:
     _DEFAULTS = tomllib.load(_f)
 
 
@@ -82,7 +82,7 @@ def one_motor_axles(r):
     """The axles ("F", "R") of the run's layout that have one motor (an open differential: one
     slip controller acts on the axle, on its larger slip), from the layout file and the run's
     [fmu] overrides."""
-    with open(pathlib.Path(__file__).resolve().parents[2] / "params" / r.maneuver.layout, "rb") as f:
+    with open(PARAMS_DIR / r.maneuver.layout, "rb") as f:
         layout = tomllib.load(f)
     out = []
     for ax, name in (("F", "FrontAxle"), ("R", "RearAxle")):

@@ -1,4 +1,4 @@
-"""`make maps`: pictures of the FMU's own throttle maps (report figures 5 and 7).
+"""`make maps` (`python -m cosim.maps`): pictures of the FMU's own throttle maps (report figures 5 and 7).
 
 The values are read from the packaged FMU, not recomputed: for each driving mode the FMU is
 stepped once per (pedal, speed) grid point and `MCU.AccelRequest` is read back, so the pictures
@@ -24,8 +24,9 @@ import matplotlib.pyplot as plt
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+from .paths import FMU_PATH, ROOT
+
 MODES = {1: "eco", 2: "sport", 3: "custom"}
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def sample_maps(fmu_path, pedals, speeds_kmh):
@@ -112,8 +113,10 @@ def plot(tables, pedals, speeds, outdir):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--fmu", default=os.path.join(ROOT, "target", "fmu", "EvPropulsion.fmu"))
-    ap.add_argument("--out", default=os.path.join(ROOT, "out", "maps"))
+    ap.add_argument(
+        "--fmu", default=str(FMU_PATH), help="the FMU (default: $EVPROPULSION_FMU, else target/fmu/EvPropulsion.fmu)"
+    )
+    ap.add_argument("--out", default=str(ROOT / "out" / "maps"))
     args = ap.parse_args(argv)
     if not os.path.isfile(args.fmu):
         sys.exit(f"{args.fmu} is missing: run `make fmu` first")

@@ -1,8 +1,8 @@
-"""The CommonRoad chassis of tests_py/vehicle/ as an FMI 2.0 co-simulation slave (pythonfmu 0.7.0).
+"""The CommonRoad chassis of cosim/chassis.py as an FMI 2.0 co-simulation slave (pythonfmu 0.7.0).
 
-Model identifier `CommonRoadChassis`. Built by `vehicle_fmu.build_chassis_fmu()` (which runs
-`pythonfmu build` on this file); the FMU carries this script, a copy of `vehicle/chassis.py` and
-`vehicle/maneuver.py` (as a package `vehicle` without the fmpy loop) and the maneuver files in its
+Model identifier `CommonRoadChassis`. Built by `cosim.chassis_fmu.build_chassis_fmu()` (which runs
+`pythonfmu build` on this file); the FMU carries this script and, as a package `cosim` without the
+fmpy loop, a copy of `cosim/chassis.py`, `cosim/maneuver.py` and the maneuver files in its
 resources. Like every pythonfmu FMU it runs only inside a Python host process that has numpy and
 commonroad-vehicle-models (libcosimpy and fmpy in this venv are such hosts).
 
@@ -17,7 +17,7 @@ MiL system is "same name, other side" (SystemStructure.ssd):
               friction-brake torque applied over the last step), Trq_Applied.<pos> (N.m, the drive
               torque the last step integrated with), SubstepsUsed (RK4 substeps of the last step),
               Ok (false once the car spun out or rolled backwards)
-  parameters  Maneuver (String): a file of tests_py/maneuvers/ (name or path); it sets the road,
+  parameters  Maneuver (String): a file of cosim/maneuvers/ (name or path); it sets the road,
               the start speed v0, the CommonRoad parameter set, the steering ratio and the
               friction-brake profile. "" = a dry flat road with the parameters below.
               Run (String, "" = the file's first run), Short (Boolean: the file's [short] variant),
@@ -25,7 +25,7 @@ MiL system is "same name, other side" (SystemStructure.ssd):
               ParameterSet (Integer, 2), SteeringRatio (Real, 15), v0 (Real, 0.5 m/s).
 
 do_step(t, h) is one `Chassis.step(h, torques + brakes, steering_wheel_angle)` with the inputs
-held over [t, t + h], exactly what tests_py/vehicle/cosim.py calls per step; the friction brakes
+held over [t, t + h], exactly what cosim/loop.py calls per step; the friction brakes
 are computed here as there (`Chassis.brake_torques(decel(t))` while vx > the maneuver's
 release_below). A spin-out ends the step with an error (the master stops), logged with its reason.
 """
@@ -42,7 +42,7 @@ class CommonRoadChassis(Fmi2Slave):
     author = "EvPropulsion tests"
     description = (
         "CommonRoad multi-body chassis (commonroad-vehicle-models 3.0.2, vehicle_dynamics_mb) driven "
-        "by four wheel drive torques; ISO 8855 signs; tests_py/vehicle/chassis.py"
+        "by four wheel drive torques; ISO 8855 signs; cosim/chassis.py"
     )
 
     def __init__(self, **kwargs):
@@ -72,7 +72,7 @@ class CommonRoadChassis(Fmi2Slave):
             self.register_variable(var, nested=False)
 
         fixed = dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed)
-        par(String("Maneuver", description="maneuver file (tests_py/maneuvers/), '' = none", **fixed), "maneuver")
+        par(String("Maneuver", description="maneuver file (cosim/maneuvers/), '' = none", **fixed), "maneuver")
         par(String("Run", description="run of the maneuver file, '' = its first", **fixed), "run")
         par(Boolean("Short", description="the maneuver file's [short] variant", **fixed), "short")
         par(Integer("Substeps", description="RK4 substeps per step, 0 = auto", **fixed), "substeps")
@@ -132,11 +132,11 @@ class CommonRoadChassis(Fmi2Slave):
         config = (self.maneuver, self.run, bool(self.short), int(self.substeps), int(self.parameter_set),
                   float(self.steering_ratio), float(self.v0))  # fmt: skip
         if self._chassis is None or (config != self._config and not self._stepped):
-            from vehicle.chassis import Chassis, Road
+            from cosim.chassis import Chassis, Road
 
             substeps = int(self.substeps) or "auto"
             if self.maneuver:
-                from vehicle.maneuver import load_maneuver
+                from cosim.maneuver import load_maneuver
 
                 runs = load_maneuver(self.maneuver, short=bool(self.short))
                 man = runs[self.run] if self.run else next(iter(runs.values()))
@@ -166,7 +166,7 @@ class CommonRoadChassis(Fmi2Slave):
         self._model()
 
     def do_step(self, current_time, step_size):
-        from vehicle.chassis import SpinOut
+        from cosim.chassis import SpinOut
 
         ch = self._model()
         self._stepped = True
