@@ -477,14 +477,17 @@ mod tests {
     }
     use super::*;
 
-    /// xorshift64* — tiny deterministic PRNG so the tests need no crates.
-    struct Rng(u64);
+    /// Deterministic random numbers from proptest's generator (ChaCha, fixed seed).
+    struct Rng(proptest::test_runner::TestRng);
     impl Rng {
+        fn new(seed: u64) -> Self {
+            let mut bytes = [0u8; 32];
+            bytes[..8].copy_from_slice(&seed.to_le_bytes());
+            Rng(proptest::test_runner::TestRng::from_seed(proptest::test_runner::RngAlgorithm::ChaCha, &bytes))
+        }
         fn next_u64(&mut self) -> u64 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+            use proptest::prelude::Rng as _;
+            self.0.next_u64()
         }
         /// Uniform in [lo, hi).
         fn f(&mut self, lo: f64, hi: f64) -> f64 {
@@ -649,7 +652,7 @@ mod tests {
         let params = defaults();
         params.validate().unwrap();
         let maps = ThrottleMaps::new(&params).unwrap();
-        let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+        let mut rng = Rng::new(0x9E37_79B9_7F4A_7C15);
         for mode in DrivingMode::ALL {
             check_map(&params, mode, maps.get(mode), &mut rng);
         }
@@ -663,7 +666,7 @@ mod tests {
 
     #[test]
     fn randomized_valid_params_satisfy_invariants() {
-        let mut rng = Rng(0xDEAD_BEEF_CAFE_F00D);
+        let mut rng = Rng::new(0xDEAD_BEEF_CAFE_F00D);
         for _ in 0..200 {
             let params = random_params(&mut rng);
             params.validate().unwrap_or_else(|e| panic!("generator produced invalid params: {e}"));
@@ -818,7 +821,7 @@ mod tests {
     #[test]
     fn the_lookup_hint_changes_no_result() {
         let axes: [&[f64]; 3] = [&[0.0, 0.15, 0.15, 0.5, 1.0], &[0.0, 25.0, 60.0, 60.0, 200.0], &[0.0, 1.0]];
-        let mut rng = Rng(7);
+        let mut rng = Rng::new(7);
         for axis in axes {
             let (lo, hi) = (axis[0], axis[axis.len() - 1]);
             let mut xs: Vec<f64> = axis.to_vec();

@@ -3,6 +3,8 @@
 
 pub mod arbitration;
 pub mod distribution;
+#[cfg(test)]
+pub(crate) mod quarter_car;
 pub mod reference_speed;
 pub mod slip_control;
 pub mod split;

@@ -476,48 +476,7 @@ mod tests {
         SlipControlParams { sc_p: 8000.0, sc_i: 40000.0, sc_d: 200.0, engage_on_rate: false, ..report_params() }
     }
 
-    const DT: f64 = 1e-3;
-    const R: f64 = 0.344;
-    const J_WHEEL: f64 = 1.7 + 0.05 * 81.0; // kg·m², wheel + rotor J_EM·i² (i = 9)
-    const FZ: f64 = 2700.0; // N
-    const MASS: f64 = FZ / 9.81; // kg, quarter car
-    const TC_MOTOR: f64 = 0.01; // s, PTparams.*.Motor.Tc_controller
-
-    /// Magic formula `sin(C·atan(B·s))`: peak 1 at s ≈ 0.1, 0.62 at s = 1.
-    fn mu_curve(s: f64) -> f64 {
-        (1.65 * (14.0 * s).atan()).sin()
-    }
-
-    /// Quarter car: wheel + reflected drivetrain on a Pacejka-like tyre,
-    /// pushing the quarter of the vehicle mass, behind a first-order motor
-    /// torque delay.
-    struct QuarterCar {
-        omega: f64,
-        vx: f64,
-        motor_nm: f64,
-        mu: f64,
-    }
-
-    impl QuarterCar {
-        /// The plant's own slip (independent of `wheel_slip`).
-        fn slip(&self) -> f64 {
-            let vw = self.omega * R;
-            (vw - self.vx) / vw.abs().max(self.vx.abs()).max(0.1)
-        }
-
-        /// Advances one control tick with the wheel torque command `cmd_nm`
-        /// (20 explicit Euler substeps: the tyre mode is stiff at low speed).
-        fn advance(&mut self, cmd_nm: f64) {
-            let n = 20;
-            let h = DT / n as f64;
-            for _ in 0..n {
-                self.motor_nm += (cmd_nm - self.motor_nm) * h / TC_MOTOR;
-                let f = self.mu * FZ * mu_curve(self.slip());
-                self.omega += (self.motor_nm - f * R) / J_WHEEL * h;
-                self.vx += f / MASS * h;
-            }
-        }
-    }
+    use super::super::quarter_car::{QuarterCar, DT, R};
 
     /// One closed-loop scenario: the wheel enters a patch of friction `mu`
     /// at `vx0` with the driver's `request_nm` already applied.
