@@ -41,6 +41,9 @@ struct Unit {
     #[serde(default)]
     s: i32,
     #[serde(default)]
+    #[serde(rename = "A")]
+    ampere: i32,
+    #[serde(default)]
     rad: i32,
     factor: Option<f64>,
     #[serde(default)]
@@ -515,7 +518,7 @@ fn model_description(table: &Table, vars: &[Resolved], guid: &str) -> String {
         e.push_attribute(("name", u.name.as_str()));
         w.write_event(Event::Start(e)).unwrap();
         let mut b = BytesStart::new("BaseUnit");
-        for (k, x) in [("kg", u.kg), ("m", u.m), ("s", u.s), ("rad", u.rad)] {
+        for (k, x) in [("kg", u.kg), ("m", u.m), ("s", u.s), ("A", u.ampere), ("rad", u.rad)] {
             if x != 0 {
                 b.push_attribute((k, x.to_string().as_str()));
             }

@@ -35,6 +35,7 @@ pub struct Params {
     pub front: crate::model::powertrain::axle::AxleParams,
     pub rear: crate::model::powertrain::axle::AxleParams,
     pub power_limit: crate::model::powertrain::power_limit::PowerLimitParams,
+    pub battery: crate::model::powertrain::battery::BatteryParams,
     /// throttle maps (report tables 4-6)
     pub mcu: crate::model::mcu::throttle_map::MapParams,
     pub availability: crate::model::mcu::availability::AvailabilityParams,
@@ -67,6 +68,7 @@ impl Params {
             return Err("PTparams.FrontAxle.N_motor and PTparams.RearAxle.N_motor are both 0: no motor at all".into());
         }
         p.mcu.validate()?;
+        p.battery.validate()?;
         p.vectoring.validate()?;
         p.slip.validate()?;
         Ok(())
@@ -118,6 +120,14 @@ pub struct Outputs {
     pub battery_power: f64,
     /// J
     pub battery_energy: f64,
+    /// state of charge, 0..1
+    pub battery_soc: f64,
+    /// V, terminal
+    pub battery_voltage: f64,
+    /// A, + discharge
+    pub battery_current: f64,
+    /// W, internal resistance
+    pub battery_power_loss: f64,
     /// throttle-map output, -MaxDecel..1
     pub accel_request: f64,
     /// N m, total at the wheels

@@ -6,6 +6,7 @@
 //! next tick; [`Powertrain::advance`] integrates the units exactly over a segment.
 
 pub mod axle;
+pub mod battery;
 pub mod drive_unit;
 pub mod driveshaft;
 pub mod motor;
@@ -13,6 +14,7 @@ pub mod power_limit;
 pub mod transmission;
 
 use axle::Axle;
+use battery::Battery;
 use power_limit::MAX_UNITS;
 
 use crate::model::powertrain::axle::AxleParams;
@@ -33,6 +35,8 @@ pub struct Powertrain {
     pub axles: [Axle; 2],
     /// J since initialization
     pub energy: f64,
+    /// state of charge
+    pub battery: Battery,
 }
 
 /// Output slot (positions F R FL FR RL RR) of unit `k` of axle `a`.
@@ -68,6 +72,7 @@ impl Powertrain {
         Powertrain {
             axles: [Axle::new(&p.front, ts, pair(wheel_speed, 0)), Axle::new(&p.rear, ts, pair(wheel_speed, 1))],
             energy: 0.0,
+            battery: Battery::new(&p.battery),
         }
     }
 
@@ -173,7 +178,9 @@ impl Powertrain {
             }
         }
         // Trapezoidal: the power is bilinear in the state, the only non-exact quantity here.
-        self.energy += 0.5 * (p0 + self.battery_power()) * h;
+        let p1 = self.battery_power();
+        self.energy += 0.5 * (p0 + p1) * h;
+        self.battery.advance(h, p0, p1);
     }
 
     /// Torque the motors of `axle` (0 front, 1 rear) can deliver at its wheels now, from each
@@ -210,10 +217,16 @@ impl Powertrain {
         }
         out.battery_power = self.battery_power();
         out.battery_energy = self.energy;
+        let t = self.battery.terminal(out.battery_power);
+        out.battery_soc = self.battery.soc;
+        out.battery_voltage = t.voltage;
+        out.battery_current = t.current;
+        out.battery_power_loss = t.loss;
     }
 }
 
-/// The number of drive units, then per unit its state and held command, then the energy.
+/// The number of drive units, then per unit its state and held command, then the energy and the
+/// battery's state of charge.
 impl Snapshot for Powertrain {
     fn save(&self, w: &mut Writer) {
         let n: usize = self.axles.iter().map(Axle::n_motor).sum();
@@ -225,6 +238,7 @@ impl Snapshot for Powertrain {
             w.f64(u.cmd);
         }
         w.f64(self.energy);
+        self.battery.save(w);
     }
 
     fn restore(&mut self, r: &mut Reader) -> Result<(), String> {
@@ -240,7 +254,7 @@ impl Snapshot for Powertrain {
             u.cmd = r.f64()?;
         }
         self.energy = r.f64()?;
-        Ok(())
+        self.battery.restore(r)
     }
 }
 

@@ -1,0 +1,224 @@
+//! The battery behind the motors (beyond the report, whose battery is two external power limits;
+//! report section 7 asks for dynamic battery behaviour).
+//!
+//! `Battery.Model` 0 (ideal, the report's): no internal resistance, the terminal voltage is the
+//! open-circuit voltage, no loss. 1 (equivalent circuit): an open-circuit voltage V_oc(SOC) behind
+//! a resistance R (`Battery.R_internal`). For the terminal power P (+ discharge) the current is
+//! the smaller root of R·I² − V_oc·I + P = 0,
+//!
+//! `I = (V_oc − √(V_oc² − 4·R·P)) / (2·R)`,
+//!
+//! the terminal voltage V = V_oc − R·I (it sags under load and rises in regeneration), the loss
+//! R·I², and the battery draws P + R·I² from its chemistry. Above the circuit's largest power
+//! V_oc²/(4R) no current delivers P; the current is then held at V_oc/(2R), where the terminal
+//! power is largest (`Battery.Current` is then below `Battery.Power / Battery.Voltage`).
+//!
+//! SOC falls with the charge drawn: dSOC/dt = −I / (3600·`Battery.Capacity`), integrated with the
+//! trapezoidal rule per integration segment, as the energy. V_oc(SOC) is linear between the 11
+//! points `Battery.OCV_0` … `Battery.OCV_100` (every 10 % of SOC); SOC is clamped to [0, 1] for
+//! the table.
+
+use crate::model::snapshot::{Reader, Snapshot, Writer};
+
+/// Open-circuit voltage points, at SOC 0, 0.1, …, 1.
+pub const OCV_POINTS: usize = 11;
+
+/// The battery's parameters.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct BatteryParams {
+    /// `Battery.Model`: 0 ideal, 1 equivalent circuit.
+    pub model: i32,
+    /// `Battery.Capacity` [A·h].
+    pub capacity_ah: f64,
+    /// `Battery.SOC_init` [-].
+    pub soc_init: f64,
+    /// `Battery.R_internal` [Ω] (model 1).
+    pub r_internal_ohm: f64,
+    /// `Battery.OCV_<soc %>` [V].
+    pub ocv_v: [f64; OCV_POINTS],
+}
+
+impl BatteryParams {
+    /// The rule across parameters: the open-circuit voltage must not fall as SOC rises.
+    pub fn validate(&self) -> Result<(), String> {
+        for k in 1..OCV_POINTS {
+            if self.ocv_v[k] < self.ocv_v[k - 1] {
+                return Err(format!(
+                    "Battery.OCV_{} = {} V is below Battery.OCV_{} = {} V: the open-circuit voltage must rise with SOC",
+                    10 * k,
+                    self.ocv_v[k],
+                    10 * (k - 1),
+                    self.ocv_v[k - 1]
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Open-circuit voltage [V] at `soc`.
+    pub fn ocv(&self, soc: f64) -> f64 {
+        let x = if soc.is_nan() { 0.0 } else { soc.clamp(0.0, 1.0) } * (OCV_POINTS - 1) as f64;
+        let k = (x.floor() as usize).min(OCV_POINTS - 2);
+        let t = x - k as f64;
+        self.ocv_v[k] + t * (self.ocv_v[k + 1] - self.ocv_v[k])
+    }
+
+    fn resistance(&self) -> f64 {
+        if self.model == 1 {
+            self.r_internal_ohm
+        } else {
+            0.0
+        }
+    }
+}
+
+/// The terminal quantities at one instant.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Terminal {
+    /// [V]
+    pub voltage: f64,
+    /// [A], + discharge
+    pub current: f64,
+    /// R·I² [W]
+    pub loss: f64,
+}
+
+/// Terminal voltage, current and loss for the terminal power `p_w` (+ discharge) at open-circuit
+/// voltage `ocv` and resistance `r`.
+pub fn terminal(p_w: f64, ocv: f64, r: f64) -> Terminal {
+    if ocv.is_nan() || ocv <= 0.0 {
+        return Terminal::default();
+    }
+    let current = if r > 0.0 {
+        let disc = ocv * ocv - 4.0 * r * p_w;
+        if disc > 0.0 {
+            // the smaller root, written so it stays accurate for small R·P
+            2.0 * p_w / (ocv + disc.sqrt())
+        } else {
+            ocv / (2.0 * r)
+        }
+    } else {
+        p_w / ocv
+    };
+    Terminal { voltage: ocv - r * current, current, loss: r * current * current }
+}
+
+/// The battery's state.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Battery {
+    /// State of charge [-].
+    pub soc: f64,
+    /// The open-circuit voltage at `soc` [V] (derived, kept with it).
+    ocv: f64,
+    /// `Battery.R_internal`, 0 for the ideal model [Ω].
+    r: f64,
+    /// 1 / (3600·`Battery.Capacity`) [1/C], 0 without a capacity.
+    per_coulomb: f64,
+    /// The open-circuit voltage table (fixed parameters, copied at initialization).
+    table: BatteryParams,
+}
+
+impl Battery {
+    /// A battery at `Battery.SOC_init`.
+    pub fn new(p: &BatteryParams) -> Self {
+        let cap = p.capacity_ah;
+        let per_coulomb = if cap.is_finite() && cap > 0.0 { 1.0 / (3600.0 * cap) } else { 0.0 };
+        Battery { soc: p.soc_init, ocv: p.ocv(p.soc_init), r: p.resistance(), per_coulomb, table: p.clone() }
+    }
+
+    /// The terminal quantities now, for the terminal power `p_w`.
+    pub fn terminal(&self, p_w: f64) -> Terminal {
+        terminal(p_w, self.ocv, self.r)
+    }
+
+    /// Integrates SOC over a segment of `h` seconds whose terminal power went from `p0_w` to
+    /// `p1_w` (trapezoidal in the current, at the segment's starting open-circuit voltage).
+    pub fn advance(&mut self, h: f64, p0_w: f64, p1_w: f64) {
+        let i = if self.r > 0.0 {
+            0.5 * (terminal(p0_w, self.ocv, self.r).current + terminal(p1_w, self.ocv, self.r).current)
+        } else if self.ocv > 0.0 {
+            0.5 * (p0_w + p1_w) / self.ocv
+        } else {
+            0.0
+        };
+        self.soc -= i * h * self.per_coulomb;
+        self.ocv = self.table.ocv(self.soc);
+    }
+}
+
+/// The state of charge (the rest is rebuilt from the parameters).
+impl Snapshot for Battery {
+    fn save(&self, w: &mut Writer) {
+        w.f64(self.soc);
+    }
+
+    fn restore(&mut self, r: &mut Reader) -> Result<(), String> {
+        self.soc = r.f64()?;
+        self.ocv = self.table.ocv(self.soc);
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pack() -> BatteryParams {
+        let p = crate::fmu::start_values().params.battery;
+        BatteryParams { model: 1, ..p }
+    }
+
+    #[test]
+    fn the_current_solves_the_circuit_and_the_voltage_sags_under_load() {
+        let p = pack();
+        let ocv = p.ocv(0.8);
+        for pw in [-75e3, -1e3, 0.0, 1e3, 100e3, 250e3] {
+            let t = terminal(pw, ocv, p.r_internal_ohm);
+            // P = V·I and V = V_oc − R·I
+            assert!((t.voltage * t.current - pw).abs() < 1e-6 * (1.0 + pw.abs()), "{pw}: {t:?}");
+            assert!((t.voltage - (ocv - p.r_internal_ohm * t.current)).abs() < 1e-9);
+            assert!((t.loss - p.r_internal_ohm * t.current * t.current).abs() < 1e-9);
+            assert!(pw <= 0.0 || t.voltage < ocv, "sags in discharge");
+            assert!(pw >= 0.0 || t.voltage > ocv, "rises in charge");
+        }
+        // beyond the largest power the current stays at V_oc / 2R
+        let big = ocv * ocv / (4.0 * p.r_internal_ohm) * 1.5;
+        let t = terminal(big, ocv, p.r_internal_ohm);
+        assert!((t.current - ocv / (2.0 * p.r_internal_ohm)).abs() < 1e-9, "{t:?}");
+        // ideal: no resistance, V = V_oc
+        let t = terminal(100e3, ocv, 0.0);
+        assert_eq!((t.voltage, t.loss), (ocv, 0.0));
+        assert!((t.current - 100e3 / ocv).abs() < 1e-12);
+    }
+
+    #[test]
+    fn soc_falls_by_the_charge_drawn_and_rises_in_regeneration() {
+        let p = pack();
+        let mut b = Battery::new(&p);
+        let soc0 = b.soc;
+        // 1 h at a constant 10 A-ish load: ΔSOC = I·t / C
+        let pw = 10.0 * p.ocv(soc0);
+        let i = terminal(pw, p.ocv(soc0), p.r_internal_ohm).current;
+        for _ in 0..3600 {
+            b.advance(1.0, pw, pw);
+        }
+        let want = i * 3600.0 / (3600.0 * p.capacity_ah);
+        assert!((soc0 - b.soc - want).abs() < 0.02 * want, "{} vs {want}", soc0 - b.soc);
+        let low = b.soc;
+        b.advance(60.0, -50e3, -50e3);
+        assert!(b.soc > low);
+    }
+
+    #[test]
+    fn the_ocv_table_interpolates_and_must_rise() {
+        let p = pack();
+        assert_eq!(p.ocv(0.0), p.ocv_v[0]);
+        assert_eq!(p.ocv(1.0), p.ocv_v[10]);
+        assert!((p.ocv(0.25) - 0.5 * (p.ocv_v[2] + p.ocv_v[3])).abs() < 1e-9);
+        assert_eq!(p.ocv(-1.0), p.ocv_v[0]);
+        assert!(p.validate().is_ok());
+        let mut bad = p.clone();
+        bad.ocv_v[5] = bad.ocv_v[4] - 1.0;
+        assert!(bad.validate().unwrap_err().contains("Battery.OCV_50"));
+    }
+}

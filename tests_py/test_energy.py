@@ -1,0 +1,88 @@
+"""The battery behind the motors (beyond the report; src/model/powertrain/battery.rs) through the
+packaged FMU alone: external torque requests drive the motors against wheels held at a speed, so
+the terminal power is known, and the battery's outputs are checked against the equivalent
+circuit written here independently: I solves R I^2 - V_oc I + P = 0, V = V_oc - R I, loss R I^2,
+SOC falls by the charge drawn. With the default (Battery.Model 0, the report's ideal battery)
+nothing of the powertrain changes."""
+
+import numpy as np
+import pytest
+
+from fmu_helpers import DEFAULTS, WHEELS, run_steps
+
+R_WHEEL = DEFAULTS["VehicleParams"]["WheelRadius"]
+BAT = DEFAULTS["Battery"]
+OCV = [BAT[f"OCV_{k}"] for k in range(0, 101, 10)]
+OUT = ["Battery.Power", "Battery.Energy", "Battery.SOC", "Battery.Voltage", "Battery.Current", "Battery.PowerLoss"]
+C = {n: i for i, n in enumerate(OUT)}
+
+
+def ocv(soc):
+    return float(np.interp(soc, np.linspace(0.0, 1.0, 11), OCV))
+
+
+def run(slave, model, torque_nm, n, speed_mps=20.0, soc0=None, extra=None):
+    vals = {f"PT.W{w}.rotv": speed_mps / R_WHEEL for w in WHEELS}
+    vals.update({f"TorqueRequest.{w}": torque_nm for w in WHEELS})
+    vals["Battery.Model"] = model
+    if soc0 is not None:
+        vals["Battery.SOC_init"] = soc0
+    vals.update(extra or {})
+    slave.init("awd_2x2.toml", vals)
+    return run_steps(slave, n, outputs=OUT)[1]
+
+
+@pytest.mark.parametrize("torque", [400.0, -300.0])
+def test_equivalent_circuit_current_voltage_loss_and_soc(slave, torque):
+    """Battery.Model 1 at 20 m/s, 1 s of a constant request (after the motors' lag): I = P / V,
+    V = V_oc(SOC) - R I (sags in traction, rises in regeneration), loss = R I^2, and the SOC moves by
+    the integral of I over 3600 Battery.Capacity."""
+    y = run(slave, 1, torque, 1000)
+    r, cap = BAT["R_internal"], BAT["Capacity"]
+    names = ("Battery.Power", "Battery.Voltage", "Battery.Current", "Battery.PowerLoss", "Battery.SOC")
+    p, v, i, loss, soc = (y[-1, C[k]] for k in names)
+    assert abs(p) > 20e3, p
+    v_oc = ocv(soc)
+    i_want = 2 * p / (v_oc + np.sqrt(v_oc**2 - 4 * r * p))
+    assert i == pytest.approx(i_want, rel=1e-9)
+    assert i == pytest.approx(p / v, rel=1e-9)
+    assert v == pytest.approx(v_oc - r * i, rel=1e-12)
+    assert loss == pytest.approx(r * i * i, rel=1e-9)
+    if torque > 0:
+        assert v < v_oc and i > 0 and soc < BAT["SOC_init"]
+    else:
+        assert v > v_oc and i < 0 and soc > BAT["SOC_init"]
+    # SOC: the trapezoid of the current over the run
+    charge = np.trapezoid(y[:, C["Battery.Current"]], dx=1e-3)
+    assert BAT["SOC_init"] - soc == pytest.approx(charge / (3600 * cap), rel=2e-3)
+
+
+def test_soc_falls_in_traction_and_rises_in_regeneration(slave):
+    """One run: 2 s of traction then 2 s of regeneration: SOC falls, then rises."""
+    vals = {f"PT.W{w}.rotv": 20.0 / R_WHEEL for w in WHEELS}
+    vals.update({f"TorqueRequest.{w}": 400.0 for w in WHEELS})
+    vals["Battery.Model"] = 1
+    slave.init("awd_2x2.toml", vals)
+
+    def inputs(k):
+        return {f"TorqueRequest.{w}": -300.0 for w in WHEELS} if k == 2000 else None
+
+    y = run_steps(slave, 4000, outputs=OUT, inputs=inputs)[1]
+    soc = y[:, C["Battery.SOC"]]
+    assert soc[2000] < soc[0] - 1e-4
+    assert soc[4000] > soc[2000] + 1e-4
+    assert np.all(np.diff(soc[100:2000]) <= 0) and np.all(np.diff(soc[2200:]) >= 0)
+
+
+def test_the_ideal_default_battery_changes_nothing(slave, make_slave):
+    """Battery.Model 0 (default): no loss, V = V_oc(SOC), I = P / V; Battery.Power and Energy equal
+    those of the equivalent-circuit run (the battery model only reads the powertrain's power)."""
+    y0 = run(slave, 0, 400.0, 500)
+    assert np.all(y0[:, C["Battery.PowerLoss"]] == 0.0)
+    soc = y0[-1, C["Battery.SOC"]]
+    assert y0[-1, C["Battery.Voltage"]] == pytest.approx(ocv(soc), rel=1e-12)
+    assert y0[-1, C["Battery.Current"]] == pytest.approx(y0[-1, C["Battery.Power"]] / ocv(soc), rel=1e-9)
+    y1 = run(make_slave(), 1, 400.0, 500)
+    for k in ("Battery.Power", "Battery.Energy"):
+        assert np.array_equal(y0[:, C[k]], y1[:, C[k]]), k
+    assert y1[-1, C["Battery.PowerLoss"]] > 0.0
