@@ -14,7 +14,7 @@
 
 mod common;
 
-use common::{index, Fmu, Msg};
+use common::{index, instance, Fmu, Msg, Steps};
 use ev_propulsion::fmi2::types::*;
 use ev_propulsion::fmu::generated::VARIABLES;
 use ev_propulsion::fmu::params::SHIPPED_FILES;
@@ -59,11 +59,11 @@ fn one_error_naming(f: &Fmu, name: &str, also: &[&str]) {
 fn nan_and_inf_on_every_real_input_are_rejected_and_the_value_kept() {
     let mut tried = 0;
     for phase in ["initialization", "stepping"] {
-        let f = Fmu::new("nan");
+        let f = instance("nan");
         f.setup_and_enter(Some("awd_2x2.toml"));
         if phase == "stepping" {
             f.exit_init();
-            assert_eq!(f.step(0.0, H), FMI2_OK);
+            assert_eq!(f.do_step(0.0, H), FMI2_OK);
         }
         f.messages();
         let inputs = real_inputs();
@@ -88,7 +88,7 @@ fn nan_and_inf_on_every_real_input_are_rejected_and_the_value_kept() {
         }
         // still usable
         if phase == "stepping" {
-            assert_eq!(f.step(H, H), FMI2_OK, "{:?}", f.messages());
+            assert_eq!(f.do_step(H, H), FMI2_OK, "{:?}", f.messages());
         } else {
             f.exit_init();
         }
@@ -98,7 +98,7 @@ fn nan_and_inf_on_every_real_input_are_rejected_and_the_value_kept() {
 
 #[test]
 fn out_of_range_inputs_are_clamped_with_a_warning_logged_once() {
-    let f = Fmu::new("clamp");
+    let f = instance("clamp");
     f.init(Some("awd_2x2.toml"));
     f.messages();
     // out-of-range values of each kind of Real input: pedal, wheel speeds, battery limits, speed
@@ -145,7 +145,7 @@ fn out_of_range_inputs_are_clamped_with_a_warning_logged_once() {
             assert_eq!(f.get_real(&[info.name]), [want], "{} = {x}", info.name);
             assert!(errors(&f.messages()).is_empty());
         }
-        assert_eq!(f.step(f.get_time(), H), FMI2_OK, "{:?}", f.messages());
+        assert_eq!(f.do_step(f.last_successful_time(), H), FMI2_OK, "{:?}", f.messages());
     }
     // an invalid driving mode keeps the last valid one
     assert_eq!(f.set_integer(&["Driver.DrivingMode"], &[2]), FMI2_OK);
@@ -158,19 +158,6 @@ fn out_of_range_inputs_are_clamped_with_a_warning_logged_once() {
     assert_eq!(warnings(&m).len(), 1, "{m:?}");
     assert!(warnings(&m)[0].contains("Driver.DrivingMode"));
     eprintln!("bad_inputs: {tried} out-of-range input values clamped or kept");
-}
-
-trait Time {
-    fn get_time(&self) -> f64;
-}
-
-impl Time for Fmu {
-    fn get_time(&self) -> f64 {
-        let mut t = f64::NAN;
-        let s = unsafe { ev_propulsion::fmi2::fmi2GetRealStatus(self.c, FMI2_LAST_SUCCESSFUL_TIME, &mut t) };
-        assert_eq!(s, FMI2_OK);
-        t
-    }
 }
 
 /// The motor torque outputs, each with the T_max_EM parameter of its axle.
@@ -254,7 +241,7 @@ fn outputs_stay_finite_and_inside_the_limits_with_hostile_inputs() {
     let mut steps = 0;
     for (layout, _) in SHIPPED_FILES {
         for scenario in 0..4 {
-            let f = Fmu::new("hostile");
+            let f = instance("hostile");
             f.setup_and_enter(Some(layout));
             let ext = scenario == 1;
             assert_eq!(f.set_boolean(&["TorqueRequest.External"], &[ext]), FMI2_OK);
@@ -278,7 +265,7 @@ fn outputs_stay_finite_and_inside_the_limits_with_hostile_inputs() {
                 if k % HOLD == 0 {
                     since_change = 0;
                 }
-                assert_eq!(f.step(t, H), FMI2_OK, "{layout}/{scenario} at {t}: {:?}", f.messages());
+                assert_eq!(f.do_step(t, H), FMI2_OK, "{layout}/{scenario} at {t}: {:?}", f.messages());
                 t += H;
                 steps += 1;
                 since_change += 1;
@@ -338,7 +325,7 @@ fn beyond(i: usize) -> Vec<f64> {
 
 #[test]
 fn parameters_outside_min_max_are_rejected_with_a_reason() {
-    let f = Fmu::new("params");
+    let f = instance("params");
     let mut tried = 0;
     for state in ["instantiated", "initialization", "stepping"] {
         match state {
@@ -357,7 +344,7 @@ fn parameters_outside_min_max_are_rejected_with_a_reason() {
             let before = (state != "instantiated").then(|| f.get_index(i));
             for x in beyond(i) {
                 tried += 1;
-                assert_eq!(f.set_index(i, x), FMI2_ERROR, "{state}: {} = {x}", info.name);
+                assert_eq!(f.set_var(i, x), FMI2_ERROR, "{state}: {} = {x}", info.name);
                 let reason = if x.is_finite() { "imum" } else { "finite" };
                 one_error_naming(&f, info.name, &[reason]);
                 if let Some(b) = before {
@@ -366,13 +353,13 @@ fn parameters_outside_min_max_are_rejected_with_a_reason() {
             }
         }
     }
-    assert_eq!(f.step(0.0, H), FMI2_OK, "{:?}", f.messages());
+    assert_eq!(f.do_step(0.0, H), FMI2_OK, "{:?}", f.messages());
     eprintln!("bad_inputs: {tried} out-of-range parameter values rejected");
 }
 
 #[test]
 fn variability_and_causality_decide_what_may_be_set_when() {
-    let f = Fmu::new("variability");
+    let f = instance("variability");
     f.init(Some("rwd.toml"));
     f.messages();
     let mut tried = 0;
@@ -382,7 +369,7 @@ fn variability_and_causality_decide_what_may_be_set_when() {
             _ if info.causality == Causality::Output => 1.0,
             _ => f.get_index(i),
         };
-        let s = f.set_index(i, current);
+        let s = f.set_var(i, current);
         tried += 1;
         let allowed = match info.causality {
             Causality::Input => true,
@@ -401,25 +388,25 @@ fn variability_and_causality_decide_what_may_be_set_when() {
         }
     }
     // outputs cannot be set before initialization either
-    let g = Fmu::new("outputs");
+    let g = instance("outputs");
     for state in ["instantiated", "initialization"] {
         if state == "initialization" {
             g.setup_and_enter(None);
         }
         for (i, info) in VARIABLES.iter().enumerate().filter(|(_, v)| v.causality == Causality::Output) {
             tried += 1;
-            assert_eq!(g.set_index(i, 1.0), FMI2_ERROR, "{state}: output {} was set", info.name);
+            assert_eq!(g.set_var(i, 1.0), FMI2_ERROR, "{state}: output {} was set", info.name);
             one_error_naming(&g, info.name, &["cannot be set"]);
         }
     }
     // after fmi2Terminate nothing can be set
-    assert_eq!(f.step(0.0, H), FMI2_OK);
+    assert_eq!(f.do_step(0.0, H), FMI2_OK);
     assert_eq!(f.terminate(), FMI2_OK);
     f.messages();
     for (i, info) in VARIABLES.iter().enumerate().filter(|(_, v)| v.causality != Causality::Output) {
         let x = if info.ty == VarType::String { 0.0 } else { f.get_index(i) };
         tried += 1;
-        assert_eq!(f.set_index(i, x), FMI2_ERROR, "{} set after fmi2Terminate", info.name);
+        assert_eq!(f.set_var(i, x), FMI2_ERROR, "{} set after fmi2Terminate", info.name);
         one_error_naming(&f, "fmi2Set", &["illegal call sequence"]);
     }
     eprintln!("bad_inputs: {tried} sets checked against causality and variability");
@@ -431,10 +418,10 @@ fn huge_communication_steps_return_in_bounded_time() {
     for h in [1e9, 1e300, f64::MAX] {
         let (tx, rx) = std::sync::mpsc::channel();
         std::thread::spawn(move || {
-            let f = Fmu::new("huge");
+            let f = instance("huge");
             f.init(None);
-            let s = f.step(0.0, h);
-            let after = f.step(f.get_time(), H);
+            let s = f.do_step(0.0, h);
+            let after = f.do_step(f.last_successful_time(), H);
             let _ = tx.send((s, after, f.messages()));
         });
         match rx.recv_timeout(std::time::Duration::from_secs(20)) {
@@ -451,13 +438,13 @@ fn huge_communication_steps_return_in_bounded_time() {
 
 #[test]
 fn a_rejected_set_debug_logging_changes_nothing() {
-    let f = Fmu::new("logging");
+    let f = instance("logging");
     f.init(None);
     let cats = [c"logCalls".as_ptr(), c"logEverything".as_ptr()];
-    let s = unsafe { ev_propulsion::fmi2::fmi2SetDebugLogging(f.c, FMI2_TRUE, 2, cats.as_ptr()) };
+    let s = unsafe { (f.api.set_debug_logging)(f.c, FMI2_TRUE, 2, cats.as_ptr()) };
     assert_eq!(s, FMI2_ERROR);
     one_error_naming(&f, "logEverything", &[]);
-    assert_eq!(f.step(0.0, H), FMI2_OK);
+    assert_eq!(f.do_step(0.0, H), FMI2_OK);
     let m = f.messages();
     assert!(m.is_empty(), "logCalls was switched on by a call that returned fmi2Error: {m:?}");
 }

@@ -8,7 +8,7 @@ mod common;
 
 use std::sync::Barrier;
 
-use common::Fmu;
+use common::{instance, Fmu, Steps};
 use ev_propulsion::fmi2::types::*;
 use ev_propulsion::fmu::generated::VARIABLES;
 use ev_propulsion::fmu::params::SHIPPED_FILES;
@@ -34,7 +34,7 @@ struct Run {
 
 impl Run {
     fn new(k: usize) -> Run {
-        let fmu = Fmu::new(&format!("car{k}"));
+        let fmu = instance(&format!("car{k}"));
         let layout = SHIPPED_FILES[k % SHIPPED_FILES.len()].0;
         fmu.setup_and_enter(Some(layout));
         let external = k % 4 == 3;
@@ -72,7 +72,7 @@ impl Run {
         if n % 97 == 0 {
             assert_eq!(f.set_real(&["Driver.GasPedal"], &[f64::NAN]), FMI2_ERROR);
         }
-        let s = f.step(t, H);
+        let s = f.do_step(t, H);
         assert_eq!(s, FMI2_OK, "car {}: {:?}", self.k, f.messages());
         self.t = (n + 1) as f64 * H;
         let y = f.get_real_vr(&self.outputs);

@@ -4,17 +4,18 @@
 
 mod common;
 
-use std::ffi::c_char;
+use proptest::collection::vec;
+use proptest::prelude::*;
+use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
-use common::{vr, Fmu};
+use common::{instance, vr, Fmu, Steps};
 use ev_propulsion::fmi2::types::*;
-use ev_propulsion::fmi2::*;
 use ev_propulsion::fmu::generated::VARIABLES;
 use ev_propulsion::fmu::table::{Causality, VarType};
 
 /// An initialized AWD 2x2 instance with slip control, vectoring and the active split on.
 fn init() -> Fmu {
-    let f = Fmu::new("s");
+    let f = instance("s");
     f.setup_and_enter(Some("awd_2x2.toml"));
     assert_eq!(f.set_boolean(&["SC_active", "TV_active", "Dynamic_split_active"], &[true, true, true]), FMI2_OK);
     f.exit_init();
@@ -27,7 +28,6 @@ fn outputs() -> Vec<u32> {
 
 /// Steps k = from..to with a profile that slips the RL wheel and steers; returns all outputs.
 fn run(f: &Fmu, from: usize, to: usize) -> Vec<f64> {
-    let c = f.c;
     let ins: Vec<u32> = [
         "Driver.GasPedal",
         "Driver.SteeringWheelAngle",
@@ -48,104 +48,117 @@ fn run(f: &Fmu, from: usize, to: usize) -> Vec<f64> {
         let vx = 3.0 + 2.0 * t;
         let w = vx / 0.344;
         let u = [0.6 + 0.3 * (3.0 * t).sin(), 0.8 * (t).sin(), vx, w, w, w * (1.0 + 0.3 * (t > 0.5) as i32 as f64), w];
-        unsafe {
-            assert_eq!(fmi2SetReal(c, ins.as_ptr(), ins.len(), u.as_ptr()), FMI2_OK);
-            assert_eq!(fmi2DoStep(c, t, 1e-3, 1), FMI2_OK);
-            assert_eq!(fmi2GetReal(c, outs.as_ptr(), outs.len(), y.as_mut_ptr()), FMI2_OK);
-        }
+        assert_eq!(f.set_real_vr(&ins, &u), FMI2_OK);
+        assert_eq!(f.do_step(t, 1e-3), FMI2_OK);
+        assert_eq!(f.get_real_into(&outs, &mut y), FMI2_OK);
         all.extend_from_slice(&y);
     }
     all
 }
 
+// The FMU-state calls are unsafe for a host in general (an FMU may dereference any state it is
+// given); this FMU checks every state pointer against its own, which the last test probes.
+
 #[test]
 fn save_run_restore_rerun_is_bit_identical() {
     let f = init();
-    let c = f.c;
-    unsafe {
-        run(&f, 0, 700);
-        let mut s: Fmi2FmuState = std::ptr::null_mut();
-        assert_eq!(fmi2GetFMUstate(c, &mut s), FMI2_OK);
-        let first = run(&f, 700, 1500);
-        assert_eq!(fmi2SetFMUstate(c, s), FMI2_OK);
-        let again = run(&f, 700, 1500);
-        assert!(first == again, "restored run differs");
-        // reuse of the same state object, then free (twice is harmless: the pointer is nulled)
-        assert_eq!(fmi2GetFMUstate(c, &mut s), FMI2_OK);
-        assert_eq!(fmi2FreeFMUstate(c, &mut s), FMI2_OK);
-        assert!(s.is_null());
-        assert_eq!(fmi2FreeFMUstate(c, &mut s), FMI2_OK);
-    }
+    run(&f, 0, 700);
+    let mut s: Fmi2FmuState = std::ptr::null_mut();
+    assert_eq!(unsafe { f.get_fmu_state(&mut s) }, FMI2_OK);
+    let first = run(&f, 700, 1500);
+    assert_eq!(unsafe { f.set_fmu_state(s) }, FMI2_OK);
+    let again = run(&f, 700, 1500);
+    assert!(first == again, "restored run differs");
+    // reuse of the same state object, then free (twice is harmless: the pointer is nulled)
+    assert_eq!(unsafe { f.get_fmu_state(&mut s) }, FMI2_OK);
+    assert_eq!(unsafe { f.free_fmu_state(&mut s) }, FMI2_OK);
+    assert!(s.is_null());
+    assert_eq!(unsafe { f.free_fmu_state(&mut s) }, FMI2_OK);
 }
 
 #[test]
 fn serialized_state_continues_in_a_fresh_instance() {
     let fa = init();
-    let a = fa.c;
-    unsafe {
-        run(&fa, 0, 900);
-        let mut s: Fmi2FmuState = std::ptr::null_mut();
-        assert_eq!(fmi2GetFMUstate(a, &mut s), FMI2_OK);
-        let mut n = 0usize;
-        assert_eq!(fmi2SerializedFMUstateSize(a, s, &mut n), FMI2_OK);
-        let mut buf = vec![0 as c_char; n];
-        assert_eq!(fmi2SerializeFMUstate(a, s, buf.as_mut_ptr(), n), FMI2_OK);
-        let want = run(&fa, 900, 1600);
+    run(&fa, 0, 900);
+    let mut s: Fmi2FmuState = std::ptr::null_mut();
+    assert_eq!(unsafe { fa.get_fmu_state(&mut s) }, FMI2_OK);
+    let buf = unsafe { fa.serialize_fmu_state(s) }.expect("serialize");
+    let want = run(&fa, 900, 1600);
 
-        let fb = Fmu::new("fresh"); // Instantiated, default parameters
-        let b = fb.c;
-        let mut t: Fmi2FmuState = std::ptr::null_mut();
-        assert_eq!(fmi2DeSerializeFMUstate(b, buf.as_ptr(), n, &mut t), FMI2_OK);
-        assert_eq!(fmi2SetFMUstate(b, t), FMI2_OK);
-        let got = run(&fb, 900, 1600);
-        assert!(want == got, "fresh instance continued differently");
-        assert_eq!(fmi2FreeFMUstate(b, &mut t), FMI2_OK);
-        assert_eq!(fmi2FreeFMUstate(a, &mut s), FMI2_OK);
-    }
+    let fb = instance("fresh"); // Instantiated, default parameters
+    let mut t: Fmi2FmuState = std::ptr::null_mut();
+    assert_eq!(unsafe { fb.deserialize_fmu_state(&buf, &mut t) }, FMI2_OK);
+    assert_eq!(unsafe { fb.set_fmu_state(t) }, FMI2_OK);
+    let got = run(&fb, 900, 1600);
+    assert!(want == got, "fresh instance continued differently");
+    assert_eq!(unsafe { fb.free_fmu_state(&mut t) }, FMI2_OK);
+    assert_eq!(unsafe { fa.free_fmu_state(&mut s) }, FMI2_OK);
+}
+
+/// How a valid serialized state is damaged.
+#[derive(Clone, Debug)]
+enum Damage {
+    /// one bit flipped
+    Flip { at: usize, bit: u8 },
+    /// cut to this length (shorter than the state)
+    Truncate(usize),
+    /// every byte set to this value
+    Fill(u8),
+    /// bytes appended
+    Extend(Vec<u8>),
+}
+
+fn damage(n: usize) -> impl Strategy<Value = Damage> {
+    prop_oneof![
+        (0..n, 0..8u8).prop_map(|(at, bit)| Damage::Flip { at, bit }),
+        (0..n).prop_map(Damage::Truncate),
+        any::<u8>().prop_map(Damage::Fill),
+        vec(any::<u8>(), 1..16).prop_map(Damage::Extend),
+    ]
 }
 
 #[test]
 fn corrupted_or_foreign_buffers_are_rejected() {
     let f = init();
-    let c = f.c;
-    unsafe {
-        run(&f, 0, 100);
-        let mut s: Fmi2FmuState = std::ptr::null_mut();
-        assert_eq!(fmi2GetFMUstate(c, &mut s), FMI2_OK);
-        let mut n = 0usize;
-        assert_eq!(fmi2SerializedFMUstateSize(c, s, &mut n), FMI2_OK);
-        let mut buf = vec![0 as c_char; n];
-        assert_eq!(fmi2SerializeFMUstate(c, s, buf.as_mut_ptr(), n), FMI2_OK);
-        // too small a buffer
-        assert_eq!(fmi2SerializeFMUstate(c, s, buf.as_mut_ptr(), n - 1), FMI2_ERROR);
-        f.messages(); // from here on, count the errors
-        let mut rejected = 0;
-        let mut seed = 0x1234_5678_9abc_def0u64;
-        for k in 0..400 {
-            let mut bad = buf.clone();
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            match k % 4 {
-                0 => bad[(seed as usize) % n] ^= 1 << (seed % 8),
-                1 => bad.truncate((seed as usize) % n),
-                2 => bad.iter_mut().for_each(|b| *b = (seed as c_char).wrapping_add(1)),
-                _ => bad.extend_from_slice(&[7, 7, 7]),
-            }
-            let mut t: Fmi2FmuState = std::ptr::null_mut();
-            let st = fmi2DeSerializeFMUstate(c, bad.as_ptr(), bad.len(), &mut t);
-            assert_eq!(st, FMI2_ERROR, "case {k}");
-            assert!(t.is_null());
-            rejected += 1;
+    run(&f, 0, 100);
+    let mut s: Fmi2FmuState = std::ptr::null_mut();
+    assert_eq!(unsafe { f.get_fmu_state(&mut s) }, FMI2_OK);
+    let buf = unsafe { f.serialize_fmu_state(s) }.expect("serialize");
+    let n = buf.len();
+    // too small a buffer
+    let mut small = vec![0u8; n - 1];
+    assert_eq!(unsafe { f.serialize_fmu_state_into(s, &mut small) }, FMI2_ERROR);
+    f.messages(); // from here on, every rejection must log one error
+
+    // 400 damaged buffers from a fixed seed
+    let config = Config { cases: 400, failure_persistence: None, ..Config::default() };
+    let mut runner = TestRunner::new_with_rng(config, TestRng::deterministic_rng(RngAlgorithm::ChaCha));
+    let rejected = std::cell::Cell::new(0);
+    let result = runner.run(&damage(n), |d| {
+        let mut bad = buf.clone();
+        match &d {
+            Damage::Flip { at, bit } => bad[*at] ^= 1u8 << *bit,
+            Damage::Truncate(len) => bad.truncate(*len),
+            Damage::Fill(x) => bad.iter_mut().for_each(|b| *b = *x),
+            Damage::Extend(tail) => bad.extend_from_slice(tail),
         }
-        assert_eq!(rejected, 400);
+        let mut t: Fmi2FmuState = std::ptr::null_mut();
+        let st = unsafe { f.deserialize_fmu_state(&bad, &mut t) };
         let errors = f.messages().iter().filter(|m| m.status >= FMI2_ERROR).count();
-        assert_eq!(errors, 400, "every rejection is logged");
-        // a pointer that is not a state of ours
-        let mut x = 0u64;
-        assert_eq!(fmi2SetFMUstate(c, &mut x as *mut u64 as Fmi2FmuState), FMI2_ERROR);
-        // the instance is untouched and still runs
-        run(&f, 100, 200);
-        assert_eq!(fmi2FreeFMUstate(c, &mut s), FMI2_OK);
+        prop_assert_eq!(st, FMI2_ERROR);
+        prop_assert!(t.is_null());
+        prop_assert_eq!(errors, 1, "every rejection is logged");
+        rejected.set(rejected.get() + 1);
+        Ok(())
+    });
+    if let Err(e) = result {
+        panic!("{e}");
     }
+    assert_eq!(rejected.get(), 400);
+    // a pointer that is not a state of ours
+    let mut x = 0u64;
+    assert_eq!(unsafe { f.set_fmu_state(&mut x as *mut u64 as Fmi2FmuState) }, FMI2_ERROR);
+    // the instance is untouched and still runs
+    run(&f, 100, 200);
+    assert_eq!(unsafe { f.free_fmu_state(&mut s) }, FMI2_OK);
 }

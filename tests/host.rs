@@ -1,12 +1,14 @@
 //! Loads the packaged `target/fmu/EvPropulsion.fmu` with the `fmi` crate, as a host would, and
 //! checks it against the in-process model. `make fmu` (part of `make test`) builds it first.
 
+mod common;
+
 use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common};
 use fmi::import;
 use fmi::traits::FmiImport;
 
-use ev_propulsion::fmu::generated::VARIABLES;
+use common::vr;
 use ev_propulsion::fmu::params;
 use ev_propulsion::model::Model;
 
@@ -14,10 +16,6 @@ fn fmu_path() -> std::path::PathBuf {
     let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/fmu/EvPropulsion.fmu");
     assert!(p.is_file(), "{} is missing: run `make fmu` first", p.display());
     p
-}
-
-fn vr(name: &str) -> u32 {
-    VARIABLES[params::find(name).unwrap_or_else(|| panic!("no variable {name}"))].vr
 }
 
 const WHEELS: [&str; 4] = ["FL", "FR", "RL", "RR"];

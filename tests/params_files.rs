@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 use std::time::Duration;
 
-use common::{Fmu, Msg};
+use common::{instance, Msg, Steps};
 use ev_propulsion::fmi2::types::*;
 
 fn tmp_dir() -> PathBuf {
@@ -31,7 +31,7 @@ fn refused(path: &Path, reason: &str) -> String {
     let (tx, rx) = mpsc::channel();
     let p = path.to_str().unwrap().to_owned();
     std::thread::spawn(move || {
-        let f = Fmu::new("params_files");
+        let f = instance("params_files");
         assert_eq!(f.set_string(&["ParamsFile"], &["rwd.toml"]), FMI2_OK, "{:?}", f.messages());
         f.messages();
         let s = f.set_string(&["ParamsFile"], &[&p]);
@@ -42,7 +42,7 @@ fn refused(path: &Path, reason: &str) -> String {
         f.set_real(&["Driver.GasPedal", "Vehicle.vx"], &[0.5, 10.0]);
         let mut ok = true;
         for k in 0..100 {
-            ok &= f.step(k as f64 * 1e-3, 1e-3) == FMI2_OK;
+            ok &= f.do_step(k as f64 * 1e-3, 1e-3) == FMI2_OK;
         }
         let trq = f.get_real(&["PT.WRL.Trq_Drive"])[0];
         tx.send((s, msgs, after, ok, trq)).unwrap();
@@ -147,7 +147,7 @@ fn a_syntax_error_quotes_one_line_cut_to_about_200_characters() {
 fn a_valid_absolute_file_is_applied() {
     let p = tmp_dir().join("valid.toml");
     std::fs::write(&p, "[PTparams.FrontAxle]\nN_motor = 2\n[PTparams.RearAxle]\nN_motor = 2\n").unwrap();
-    let f = Fmu::new("params_files_valid");
+    let f = instance("params_files_valid");
     assert_eq!(f.set_string(&["ParamsFile"], &[p.to_str().unwrap()]), FMI2_OK, "{:?}", f.messages());
     f.setup_and_enter(None);
     assert_eq!(f.get_integer(&["PTparams.FrontAxle.N_motor", "PTparams.RearAxle.N_motor"]), vec![2, 2]);
@@ -155,7 +155,7 @@ fn a_valid_absolute_file_is_applied() {
     f.exit_init();
     f.set_real(&["Driver.GasPedal", "Vehicle.vx"], &[0.5, 10.0]);
     for k in 0..100 {
-        assert_eq!(f.step(k as f64 * 1e-3, 1e-3), FMI2_OK);
+        assert_eq!(f.do_step(k as f64 * 1e-3, 1e-3), FMI2_OK);
     }
     let t = f.get_real(&["PT.WFL.Trq_Drive", "PT.WRL.Trq_Drive"]);
     assert!(t[0] > 10.0 && t[1] > 10.0, "{t:?}");

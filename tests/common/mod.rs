@@ -1,223 +1,122 @@
-//! A small host for the robustness tests: one FMU instance driven through the exported C
-//! functions in process, with a logger that keeps the instance's messages.
+//! The host of the integration tests: the repository's one FMI host (the fmi-host crate,
+//! re-exported here) with its API table filled from the FMU linked into the test process, the
+//! model description the FMU ships, and the conveniences the tests share.
 
-#![allow(dead_code)]
+#![allow(dead_code, unused_imports)]
 
-use std::ffi::{c_char, c_void, CStr, CString};
-use std::sync::Mutex;
+use std::ffi::CStr;
+use std::sync::LazyLock;
 
+pub use fmi_host::*;
+
+use ev_propulsion::fmi2 as linked;
 use ev_propulsion::fmi2::types::*;
-use ev_propulsion::fmi2::*;
-use ev_propulsion::fmu::generated::{GUID, VARIABLES};
+use ev_propulsion::fmu::generated::VARIABLES;
 use ev_propulsion::fmu::params;
-use ev_propulsion::fmu::table::VarType;
 
-/// One logged message.
-#[derive(Clone, Debug)]
-pub struct Msg {
-    pub status: Fmi2Status,
-    pub category: String,
-    pub text: String,
-}
-
-#[derive(Default)]
-struct Sink(Mutex<Vec<Msg>>);
-
-/// The FMU always calls `logger(env, name, status, category, "%s", msg)`: this takes those six
-/// arguments and is cast to the variadic type (see tests/alloc.rs).
-unsafe extern "C" fn logger(
-    env: *mut c_void,
-    _name: *const c_char,
-    status: Fmi2Status,
-    category: *const c_char,
-    _fmt: *const c_char,
-    msg: *const c_char,
-) {
-    let text = |p: *const c_char| {
-        if p.is_null() {
-            String::new()
-        } else {
-            unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
+/// `$name as $ty`: every function of the linked crate has exactly the header's type, except
+/// fmi2Instantiate, which takes the crate's own fmi2CallbackFunctions.
+macro_rules! linked_fn {
+    (fmi2Instantiate, $ty:ty) => {
+        // SAFETY: the same C signature: the two callback structs are both the header's
+        // fmi2CallbackFunctions (repr(C), five pointers in the same order; tests/abi.rs pins the
+        // crate's against fmi-sys).
+        unsafe {
+            std::mem::transmute::<
+                unsafe extern "C" fn(
+                    Fmi2String,
+                    Fmi2Type,
+                    Fmi2String,
+                    Fmi2String,
+                    *const Fmi2CallbackFunctions,
+                    Fmi2Boolean,
+                    Fmi2Boolean,
+                ) -> Fmi2Component,
+                $ty,
+            >(linked::fmi2Instantiate)
         }
     };
-    // SAFETY: env is the instance's Sink, alive as long as the instance.
-    let sink = unsafe { &*(env as *const Sink) };
-    sink.0.lock().unwrap().push(Msg { status, category: text(category), text: text(msg) });
+    ($name:ident, $ty:ty) => {
+        linked::$name as $ty
+    };
 }
 
-type Fixed = unsafe extern "C" fn(*mut c_void, *const c_char, Fmi2Status, *const c_char, *const c_char, *const c_char);
+/// The FMI functions of the crate under test, linked in process.
+pub static API: Api = fmi_host::api!(linked_fn);
 
+const _: () =
+    assert!(std::mem::size_of::<fmi_host::types::CallbackFunctions>() == std::mem::size_of::<Fmi2CallbackFunctions>());
+
+/// The modelDescription.xml the FMU ships, read by the host; checked against the variable table.
+pub static DESCRIPTION: LazyLock<Description> = LazyLock::new(|| {
+    let d = Description::parse(ev_propulsion::fmu::MODEL_DESCRIPTION_XML).expect("modelDescription.xml");
+    assert_eq!(d.guid, ev_propulsion::fmu::generated::GUID);
+    assert_eq!(d.vars.len(), VARIABLES.len());
+    for (v, info) in d.vars.iter().zip(VARIABLES.iter()) {
+        assert!(v.name == info.name && v.vr == info.vr, "{} / {}", v.name, info.name);
+    }
+    d
+});
+
+/// An instance of the FMU under test.
+pub type Fmu = Instance<'static>;
+
+/// The value reference of `name`.
 pub fn vr(name: &str) -> u32 {
-    VARIABLES[index(name)].vr
+    DESCRIPTION.vr(name)
 }
 
+/// The index of `name` in the variable table (and in the model description).
 pub fn index(name: &str) -> usize {
     params::find(name).unwrap_or_else(|| panic!("no variable {name}"))
 }
 
-/// An instance of the FMU (freed on drop).
-pub struct Fmu {
-    pub c: Fmi2Component,
-    sink: Box<Sink>,
+/// The repository as resource location (its params/ are found).
+pub fn repo_resources() -> String {
+    format!("file://{}", env!("CARGO_MANIFEST_DIR"))
 }
 
-// SAFETY: an FMI instance may be used from any thread, one call at a time; Fmu is not Sync.
-unsafe impl Send for Fmu {}
+/// Instantiates with the repository as resource location; messages are collected.
+pub fn instance(name: &str) -> Fmu {
+    instance_with(&Options { resources: Some(&repo_resources()), ..Options::new(name) })
+}
 
-impl Fmu {
-    /// Instantiates with the repository as resource location (its params/ are found).
-    pub fn new(name: &str) -> Fmu {
-        let sink = Box::<Sink>::default();
-        let cb = Fmi2CallbackFunctions {
-            // SAFETY: see `logger`.
-            logger: Some(unsafe {
-                std::mem::transmute::<
-                    Fixed,
-                    unsafe extern "C" fn(*mut c_void, *const c_char, Fmi2Status, *const c_char, *const c_char, ...),
-                >(logger)
-            }),
-            allocate_memory: None,
-            free_memory: None,
-            step_finished: None,
-            component_environment: &*sink as *const Sink as *mut c_void,
-        };
-        let name = CString::new(name).unwrap();
-        let guid = CString::new(GUID).unwrap();
-        let res = CString::new(format!("file://{}", env!("CARGO_MANIFEST_DIR"))).unwrap();
-        let c = unsafe { fmi2Instantiate(name.as_ptr(), FMI2_CO_SIMULATION, guid.as_ptr(), res.as_ptr(), &cb, 0, 0) };
-        assert!(!c.is_null(), "fmi2Instantiate failed");
-        Fmu { c, sink }
-    }
+pub fn instance_with(o: &Options) -> Fmu {
+    Instance::new(&API, &DESCRIPTION, o).unwrap_or_else(|e| panic!("{e}"))
+}
 
-    /// The messages logged since the last call of this.
-    pub fn messages(&self) -> Vec<Msg> {
-        std::mem::take(&mut *self.sink.0.lock().unwrap())
-    }
+/// The calling sequence of this FMU's tests.
+pub trait Steps {
+    /// ParamsFile (if given), setup at t = 0, initialization mode.
+    fn setup_and_enter(&self, layout: Option<&str>);
+    fn exit_init(&self);
+    /// ParamsFile (if given), setup, initialization: StepComplete at t = 0.
+    fn init(&self, layout: Option<&str>);
+    /// Sets variable `i` of the table (of any type) to `x` (Boolean: x != 0; String: ignored, a
+    /// shipped file name is set).
+    fn set_var(&self, i: usize, x: f64) -> Fmi2Status;
+}
 
-    pub fn set_real(&self, names: &[&str], x: &[f64]) -> Fmi2Status {
-        let v: Vec<u32> = names.iter().map(|n| vr(n)).collect();
-        assert_eq!(v.len(), x.len());
-        unsafe { fmi2SetReal(self.c, v.as_ptr(), v.len(), x.as_ptr()) }
-    }
-
-    pub fn set_integer(&self, names: &[&str], x: &[i32]) -> Fmi2Status {
-        let v: Vec<u32> = names.iter().map(|n| vr(n)).collect();
-        unsafe { fmi2SetInteger(self.c, v.as_ptr(), v.len(), x.as_ptr()) }
-    }
-
-    pub fn set_boolean(&self, names: &[&str], x: &[bool]) -> Fmi2Status {
-        let v: Vec<u32> = names.iter().map(|n| vr(n)).collect();
-        let x: Vec<Fmi2Boolean> = x.iter().map(|b| *b as Fmi2Boolean).collect();
-        unsafe { fmi2SetBoolean(self.c, v.as_ptr(), v.len(), x.as_ptr()) }
-    }
-
-    pub fn set_string(&self, names: &[&str], x: &[&str]) -> Fmi2Status {
-        let v: Vec<u32> = names.iter().map(|n| vr(n)).collect();
-        let owned: Vec<CString> = x.iter().map(|s| CString::new(*s).unwrap()).collect();
-        let p: Vec<Fmi2String> = owned.iter().map(|s| s.as_ptr()).collect();
-        unsafe { fmi2SetString(self.c, v.as_ptr(), v.len(), p.as_ptr()) }
-    }
-
-    /// Sets variable `i` of the table (of any type) to `x` (Boolean: x != 0; String: ignored,
-    /// a shipped file name is set).
-    pub fn set_index(&self, i: usize, x: f64) -> Fmi2Status {
-        let info = &VARIABLES[i];
-        let v = [info.vr];
-        unsafe {
-            match info.ty {
-                VarType::Real => fmi2SetReal(self.c, v.as_ptr(), 1, &x),
-                VarType::Integer => fmi2SetInteger(self.c, v.as_ptr(), 1, &(x as i32)),
-                VarType::Boolean => fmi2SetBoolean(self.c, v.as_ptr(), 1, &((x != 0.0) as i32)),
-                VarType::String => fmi2SetString(self.c, v.as_ptr(), 1, &c"rwd.toml".as_ptr()),
-            }
-        }
-    }
-
-    pub fn get_real(&self, names: &[&str]) -> Vec<f64> {
-        let v: Vec<u32> = names.iter().map(|n| vr(n)).collect();
-        self.get_real_vr(&v)
-    }
-
-    pub fn get_real_vr(&self, v: &[u32]) -> Vec<f64> {
-        let mut x = vec![f64::NAN; v.len()];
-        let s = unsafe { fmi2GetReal(self.c, v.as_ptr(), v.len(), x.as_mut_ptr()) };
-        assert_eq!(s, FMI2_OK, "fmi2GetReal: {:?}", self.messages());
-        x
-    }
-
-    pub fn get_integer(&self, names: &[&str]) -> Vec<i32> {
-        let v: Vec<u32> = names.iter().map(|n| vr(n)).collect();
-        let mut x = vec![i32::MIN; v.len()];
-        let s = unsafe { fmi2GetInteger(self.c, v.as_ptr(), v.len(), x.as_mut_ptr()) };
-        assert_eq!(s, FMI2_OK, "fmi2GetInteger: {:?}", self.messages());
-        x
-    }
-
-    pub fn get_string(&self, name: &str) -> String {
-        let v = [vr(name)];
-        let mut p: Fmi2String = std::ptr::null();
-        let s = unsafe { fmi2GetString(self.c, v.as_ptr(), 1, &mut p) };
-        assert_eq!(s, FMI2_OK, "fmi2GetString: {:?}", self.messages());
-        assert!(!p.is_null());
-        unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
-    }
-
-    /// Variable `i` of the table as f64 (Real, Integer, Boolean).
-    pub fn get_index(&self, i: usize) -> f64 {
-        let info = &VARIABLES[i];
-        let v = [info.vr];
-        let (s, x) = unsafe {
-            match info.ty {
-                VarType::Real => {
-                    let mut x = f64::NAN;
-                    (fmi2GetReal(self.c, v.as_ptr(), 1, &mut x), x)
-                }
-                VarType::Integer => {
-                    let mut x = 0;
-                    (fmi2GetInteger(self.c, v.as_ptr(), 1, &mut x), x as f64)
-                }
-                VarType::Boolean => {
-                    let mut x = 0;
-                    (fmi2GetBoolean(self.c, v.as_ptr(), 1, &mut x), x as f64)
-                }
-                VarType::String => panic!("get_index of a String"),
-            }
-        };
-        assert_eq!(s, FMI2_OK, "get {}: {:?}", info.name, self.messages());
-        x
-    }
-
-    pub fn setup_and_enter(&self, layout: Option<&str>) {
+impl Steps for Fmu {
+    fn setup_and_enter(&self, layout: Option<&str>) {
         if let Some(l) = layout {
             assert_eq!(self.set_string(&["ParamsFile"], &[l]), FMI2_OK, "{:?}", self.messages());
         }
-        unsafe {
-            assert_eq!(fmi2SetupExperiment(self.c, 0, 0.0, 0.0, 0, 0.0), FMI2_OK);
-            assert_eq!(fmi2EnterInitializationMode(self.c), FMI2_OK);
-        }
+        assert_eq!(self.setup_experiment(0.0, None), FMI2_OK);
+        assert_eq!(self.enter_initialization_mode(), FMI2_OK);
     }
 
-    pub fn exit_init(&self) {
-        assert_eq!(unsafe { fmi2ExitInitializationMode(self.c) }, FMI2_OK, "{:?}", self.messages());
+    fn exit_init(&self) {
+        assert_eq!(self.exit_initialization_mode(), FMI2_OK, "{:?}", self.messages());
     }
 
-    /// ParamsFile (if given), setup, initialization: StepComplete at t = 0.
-    pub fn init(&self, layout: Option<&str>) {
+    fn init(&self, layout: Option<&str>) {
         self.setup_and_enter(layout);
         self.exit_init();
     }
 
-    pub fn step(&self, t: f64, h: f64) -> Fmi2Status {
-        unsafe { fmi2DoStep(self.c, t, h, 1) }
-    }
-
-    pub fn terminate(&self) -> Fmi2Status {
-        unsafe { fmi2Terminate(self.c) }
-    }
-}
-
-impl Drop for Fmu {
-    fn drop(&mut self) {
-        unsafe { fmi2FreeInstance(self.c) };
+    fn set_var(&self, i: usize, x: f64) -> Fmi2Status {
+        const SHIPPED: &CStr = c"rwd.toml";
+        self.set_index(i, x, SHIPPED)
     }
 }
