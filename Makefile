@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 FMU := target/fmu/EvPropulsion.fmu
 
-.PHONY: all setup sysdeps venv fmu demo test test-rust test-py memcheck maps docs clippy fmt clean bench
+.PHONY: all setup sysdeps venv fmu demo test test-rust test-py memcheck maps docs clippy fmt clean bench bench-reference
 
 all: fmu
 
@@ -90,6 +90,15 @@ maps: venv fmu
 bench: venv fmu
 	$(PY) bench/fmpy_bench.py $(FMU) out/bench_fmpy.md
 	cargo run -q --release -p bench -- --fmu $(FMU) --out out/bench.md --fmpy out/bench_fmpy.md $(BENCH_ARGS)
+
+# Reference comparison: AWD 2×2 (every feature on, 1 ms, 7 inputs set and 5 outputs read per step)
+# against the Reference FMU Feedthrough (one set, one get per step), both dlopened into one process
+# and stepped in alternating blocks; table in out/bench_reference.md. REFERENCE_FMU: a
+# Feedthrough.fmu (FMI 2.0) built outside the repository (README, "Benchmark against the Reference
+# FMU"). BENCH_ARGS: e.g. --steps N --block N --cpu K.
+bench-reference: fmu
+	@test -n "$(REFERENCE_FMU)" || { echo "make bench-reference REFERENCE_FMU=/path/to/Feedthrough.fmu (README, \"Benchmark against the Reference FMU\")"; exit 2; }
+	cargo run -q --release -p bench -- --fmu $(FMU) --reference $(REFERENCE_FMU) --out out/bench_reference.md $(BENCH_ARGS)
 
 clippy:
 	cargo clippy --workspace --all-targets -- -D warnings

@@ -1,206 +1,39 @@
-//! The real-time benchmark host (`make bench`).
+//! The real-time benchmark host (`make bench`, `make bench-reference`).
 //!
-//! Unzips the packaged `target/fmu/EvPropulsion.fmu`, dlopens `binaries/linux64/EvPropulsion.so`
-//! and drives it through the FMI 2.0 C ABI the way a real-time (HiL/DiL) host does: instantiate
-//! with a logger, set the parameter file and the feature switches, set up, initialize, then a
-//! fixed-step loop of fmi2SetReal (8 inputs) → fmi2DoStep → fmi2GetReal (21 outputs) with a
-//! moving pedal / steering / speed / wheel-slip profile. For every layout with torque vectoring,
-//! slip control and the dynamic split on, and for communication steps of 1 ms and 10 ms, it
-//! times each step (set + doStep + get) with `Instant` into a pre-allocated buffer and reports
-//! median, p99, p99.9 and max, the real-time factor and the instantiate / initialization times.
+//! Unpacks the packaged `target/fmu/EvPropulsion.fmu`, dlopens `binaries/linux64/EvPropulsion.so`
+//! and drives it through the FMI 2.0 C ABI the way a real-time (HiL/DiL) host does, with the
+//! repository's one host (the fmi-host crate: callbacks, API table, model description, typed
+//! calls, allocation counter): instantiate with a logger, set the parameter file and the feature
+//! switches, set up, initialize, then a fixed-step loop of fmi2SetReal (8 inputs) → fmi2DoStep →
+//! fmi2GetReal (21 outputs) with a moving pedal / steering / speed / wheel-slip profile. For every
+//! layout with torque vectoring, slip control and the dynamic split on, and for communication
+//! steps of 1 ms and 10 ms, it times each step (set + doStep + get, plain C calls through the API
+//! table) with `Instant` into a pre-allocated buffer and reports median, p99, p99.9 and max, the
+//! real-time factor and the instantiate / initialization times.
 //!
-//! Allocation: the malloc family of this process is interposed ([`malloc_count`]), so every
-//! `malloc`/`free` of the FMU *and* of this host is counted; the count over the timed loop must
-//! be 0 and the run fails otherwise.
+//! With `--reference PATH` it runs the comparison of [`reference`] instead: AWD 2×2 against the
+//! Reference FMU Feedthrough, interleaved in one process.
+//!
+//! Allocation: the malloc family of this process is interposed (`fmi_host::interpose_malloc!`,
+//! exported by build.rs), so every `malloc`/`free` of the FMU *and* of this host is counted, in
+//! the whole process; the count over the timed loop must be 0 and the run fails otherwise.
 //!
 //! Usage: `cargo run --release -p bench -- [--fmu PATH] [--steps N] [--warmup N] [--cpu K|none]
-//! [--fifo] [--closed-loop] [--out PATH] [--fmpy PATH] [--only LAYOUT.toml] [--step-ms 1|10]`; defaults: the packaged FMU, 10⁶ steps, 50 000 warm-up
-//! steps, pinned to the last CPU, `out/bench.md`, fmpy fragment `out/bench_fmpy.md`.
+//! [--fifo] [--closed-loop] [--out PATH] [--fmpy PATH] [--only LAYOUT.toml] [--step-ms 1|10]
+//! [--reference Feedthrough.fmu [--block N]]`; defaults: the packaged FMU, 10⁶ steps, 50 000
+//! warm-up steps, pinned to the last CPU, `out/bench.md` (`out/bench_reference.md` with
+//! `--reference`), fmpy fragment `out/bench_fmpy.md`, blocks of 1000 steps.
 
-mod malloc_count;
+mod reference;
 
-use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
 
-// ------------------------------------------------------------------ the FMI 2.0 C ABI, as a host sees it
+use fmi_host::alloc_count::{Counter, Scope};
+use fmi_host::types::{Component, Status, OK};
+use fmi_host::{Api, Description, Instance, LogMode, Options, ScalarType, Sink, Unpacked};
 
-type Component = *mut c_void;
-type Status = c_uint;
-const OK: Status = 0;
-const CO_SIMULATION: c_uint = 1;
-
-type Logger = unsafe extern "C" fn(*mut c_void, *const c_char, Status, *const c_char, *const c_char, ...);
-
-#[repr(C)]
-struct Callbacks {
-    logger: Option<Logger>,
-    allocate_memory: Option<unsafe extern "C" fn(usize, usize) -> *mut c_void>,
-    free_memory: Option<unsafe extern "C" fn(*mut c_void)>,
-    step_finished: Option<unsafe extern "C" fn(*mut c_void, Status)>,
-    component_environment: *mut c_void,
-}
-
-type Instantiate = unsafe extern "C" fn(
-    *const c_char,
-    c_uint,
-    *const c_char,
-    *const c_char,
-    *const Callbacks,
-    c_int,
-    c_int,
-) -> Component;
-type Setup = unsafe extern "C" fn(Component, c_int, f64, f64, c_int, f64) -> Status;
-type Plain = unsafe extern "C" fn(Component) -> Status;
-type Free = unsafe extern "C" fn(Component);
-type SetReal = unsafe extern "C" fn(Component, *const c_uint, usize, *const f64) -> Status;
-type GetReal = unsafe extern "C" fn(Component, *const c_uint, usize, *mut f64) -> Status;
-type SetInt = unsafe extern "C" fn(Component, *const c_uint, usize, *const c_int) -> Status;
-type SetString = unsafe extern "C" fn(Component, *const c_uint, usize, *const *const c_char) -> Status;
-type DoStep = unsafe extern "C" fn(Component, f64, f64, c_int) -> Status;
-
-/// The entry points, resolved once (the library stays loaded as long as this lives).
-struct Fmu {
-    _lib: libloading::Library,
-    instantiate: Instantiate,
-    setup: Setup,
-    enter_init: Plain,
-    exit_init: Plain,
-    terminate: Plain,
-    free: Free,
-    set_real: SetReal,
-    get_real: GetReal,
-    set_integer: SetInt,
-    set_boolean: SetInt,
-    set_string: SetString,
-    do_step: DoStep,
-}
-
-impl Fmu {
-    fn load(so: &Path) -> Result<Self, String> {
-        // SAFETY: loading the FMU runs no initializers of concern (Rust cdylib); every symbol is
-        // looked up with the C type of the FMI 2.0 header.
-        unsafe {
-            let lib = libloading::Library::new(so).map_err(|e| format!("{}: {e}", so.display()))?;
-            macro_rules! sym {
-                ($name:literal) => {
-                    *lib.get(concat!($name, "\0").as_bytes()).map_err(|e| format!("{}: {e}", $name))?
-                };
-            }
-            Ok(Fmu {
-                instantiate: sym!("fmi2Instantiate"),
-                setup: sym!("fmi2SetupExperiment"),
-                enter_init: sym!("fmi2EnterInitializationMode"),
-                exit_init: sym!("fmi2ExitInitializationMode"),
-                terminate: sym!("fmi2Terminate"),
-                free: sym!("fmi2FreeInstance"),
-                set_real: sym!("fmi2SetReal"),
-                get_real: sym!("fmi2GetReal"),
-                set_integer: sym!("fmi2SetInteger"),
-                set_boolean: sym!("fmi2SetBoolean"),
-                set_string: sym!("fmi2SetString"),
-                do_step: sym!("fmi2DoStep"),
-                _lib: lib,
-            })
-        }
-    }
-}
-
-static LOG_CALLS: AtomicU64 = AtomicU64::new(0);
-static LOG_PRINT: AtomicBool = AtomicBool::new(true);
-
-/// The host's logger. Stable Rust cannot define a C-variadic function, so this takes the six
-/// arguments the FMU always passes (format "%s" and one string) and is cast to the variadic type:
-/// on x86-64 System V the fixed arguments travel in the same registers either way.
-unsafe extern "C" fn logger(
-    _env: *mut c_void,
-    name: *const c_char,
-    status: Status,
-    category: *const c_char,
-    _fmt: *const c_char,
-    msg: *const c_char,
-) {
-    LOG_CALLS.fetch_add(1, Ordering::Relaxed);
-    if LOG_PRINT.load(Ordering::Relaxed) && !msg.is_null() {
-        // SAFETY: the FMU passes NUL-terminated strings that live for the call.
-        let (n, c, m) = unsafe { (CStr::from_ptr(name), CStr::from_ptr(category), CStr::from_ptr(msg)) };
-        eprintln!("[{} {} status {status}] {}", n.to_string_lossy(), c.to_string_lossy(), m.to_string_lossy());
-    }
-}
-
-type FixedLogger =
-    unsafe extern "C" fn(*mut c_void, *const c_char, Status, *const c_char, *const c_char, *const c_char);
-
-fn callbacks() -> Callbacks {
-    Callbacks {
-        // SAFETY: see `logger`.
-        logger: Some(unsafe { std::mem::transmute::<FixedLogger, Logger>(logger) }),
-        allocate_memory: Some(libc::calloc as unsafe extern "C" fn(usize, usize) -> *mut c_void),
-        free_memory: Some(libc::free as unsafe extern "C" fn(*mut c_void)),
-        step_finished: None,
-        component_environment: std::ptr::null_mut(),
-    }
-}
-
-// ------------------------------------------------------------------ modelDescription.xml
-
-#[derive(Clone, Copy, PartialEq, Debug)]
-enum Ty {
-    Real,
-    Integer,
-    Boolean,
-    String,
-}
-
-/// GUID and (name, value reference, type) of every variable; a minimal reader of the attributes
-/// this host needs (the file is the FMU's own, generated, well-formed).
-struct Description {
-    guid: String,
-    vars: Vec<(String, u32, Ty)>,
-}
-
-fn attr(tag: &str, name: &str) -> Option<String> {
-    let key = format!(" {name}=\"");
-    let i = tag.find(&key)? + key.len();
-    let j = tag[i..].find('"')? + i;
-    Some(tag[i..j].replace("&quot;", "\"").replace("&lt;", "<").replace("&gt;", ">").replace("&amp;", "&"))
-}
-
-impl Description {
-    fn parse(xml: &str) -> Result<Self, String> {
-        let root = xml.find("<fmiModelDescription").ok_or("no <fmiModelDescription>")?;
-        let guid = attr(&xml[root..], "guid").ok_or("no guid")?;
-        let mut vars = Vec::new();
-        let mut rest = xml;
-        while let Some(i) = rest.find("<ScalarVariable") {
-            rest = &rest[i..];
-            let end = rest.find('>').ok_or("unterminated ScalarVariable")?;
-            let tag = &rest[..end];
-            let name = attr(tag, "name").ok_or("ScalarVariable without name")?;
-            let vr: u32 = attr(tag, "valueReference").and_then(|v| v.parse().ok()).ok_or("bad valueReference")?;
-            let body = &rest[end..];
-            let ty =
-                [("<Real", Ty::Real), ("<Integer", Ty::Integer), ("<Boolean", Ty::Boolean), ("<String", Ty::String)]
-                    .iter()
-                    .filter_map(|(t, ty)| body.find(t).map(|p| (p, *ty)))
-                    .min_by_key(|(p, _)| *p)
-                    .map(|(_, ty)| ty)
-                    .ok_or("ScalarVariable without type")?;
-            vars.push((name, vr, ty));
-            rest = &rest[end..];
-        }
-        Ok(Description { guid, vars })
-    }
-
-    fn vr(&self, name: &str, ty: Ty) -> Result<u32, String> {
-        self.vars
-            .iter()
-            .find(|(n, _, t)| n == name && *t == ty)
-            .map(|(_, vr, _)| *vr)
-            .ok_or_else(|| format!("no {ty:?} variable {name} in modelDescription.xml"))
-    }
-}
+fmi_host::interpose_malloc!();
 
 // ------------------------------------------------------------------ the maneuver
 
@@ -279,9 +112,7 @@ struct Run {
 
 impl Run {
     fn pct(&self, p: f64) -> u64 {
-        let n = self.sorted_ns.len();
-        let k = ((p * n as f64).ceil() as usize).clamp(1, n) - 1;
-        self.sorted_ns[k]
+        percentile(&self.sorted_ns, p)
     }
     fn mean(&self) -> f64 {
         self.sum_ns as f64 / self.steps as f64
@@ -289,6 +120,13 @@ impl Run {
     fn rtf(&self) -> f64 {
         self.steps as f64 * self.h / (self.sum_ns as f64 * 1e-9)
     }
+}
+
+/// The value at quantile `p` of sorted durations (nearest rank).
+fn percentile(sorted: &[u64], p: f64) -> u64 {
+    let n = sorted.len();
+    let k = ((p * n as f64).ceil() as usize).clamp(1, n) - 1;
+    sorted[k]
 }
 
 struct Vrs {
@@ -306,58 +144,62 @@ impl Vrs {
     fn new(d: &Description, closed_loop: bool) -> Result<Self, String> {
         let mut inputs = [0; 8];
         for (v, n) in inputs.iter_mut().zip(INPUTS) {
-            *v = d.vr(n, Ty::Real)?;
+            *v = d.vr_of(n, ScalarType::Real)?;
         }
         let mut outputs = [0; 21];
         for (v, n) in outputs.iter_mut().zip(OUTPUTS) {
-            *v = d.vr(n, Ty::Real)?;
+            *v = d.vr_of(n, ScalarType::Real)?;
         }
         let mut features = [0; 3];
         for (v, n) in features.iter_mut().zip(FEATURES) {
-            *v = d.vr(n, Ty::Boolean)?;
+            *v = d.vr_of(n, ScalarType::Boolean)?;
         }
         Ok(Vrs {
-            params_file: d.vr("ParamsFile", Ty::String)?,
+            params_file: d.vr_of("ParamsFile", ScalarType::String)?,
             features,
-            closed_loop: if closed_loop { Some(d.vr("TV_closed_loop", Ty::Boolean)?) } else { None },
-            mode: d.vr("Driver.DrivingMode", Ty::Integer)?,
-            radius: d.vr("VehicleParams.WheelRadius", Ty::Real)?,
+            closed_loop: if closed_loop { Some(d.vr_of("TV_closed_loop", ScalarType::Boolean)?) } else { None },
+            mode: d.vr_of("Driver.DrivingMode", ScalarType::Integer)?,
+            radius: d.vr_of("VehicleParams.WheelRadius", ScalarType::Real)?,
             inputs,
             outputs,
         })
     }
 }
 
-/// The stepping loop: steps `n0 ..` of length `h`, one duration per element of `ns`.
-/// Returns the OR of all statuses and a checksum of the outputs. Allocates nothing.
-#[allow(clippy::too_many_arguments)]
-fn steps(
-    fmu: &Fmu,
+/// One FMU's stepping loop as a plain C host runs it: per step the inputs are computed (untimed),
+/// then fmi2SetReal of `inputs`, fmi2DoStep, fmi2GetReal of `outputs` through the API table.
+struct Stepper<'a> {
+    api: &'a Api,
     c: Component,
-    vrs: &Vrs,
+    inputs: &'a [u32],
+    outputs: &'a [u32],
     h: f64,
-    radius: f64,
-    n0: usize,
-    ns: &mut [u64],
-    out: &mut [f64; 21],
-) -> (u32, f64) {
-    let mut status = 0;
-    let mut checksum = 0.0;
-    let mut v = [0.0; 8];
-    for (k, d) in ns.iter_mut().enumerate() {
-        let t = (n0 + k) as f64 * h;
-        profile(t, radius, &mut v);
-        let start = Instant::now();
-        // SAFETY: c is a live instance; the arrays match the counts passed.
-        unsafe {
-            status |= (fmu.set_real)(c, vrs.inputs.as_ptr(), vrs.inputs.len(), v.as_ptr());
-            status |= (fmu.do_step)(c, t, h, 1);
-            status |= (fmu.get_real)(c, vrs.outputs.as_ptr(), vrs.outputs.len(), out.as_mut_ptr());
+    /// the inputs at time t
+    fill: &'a dyn Fn(f64, &mut [f64]),
+}
+
+impl Stepper<'_> {
+    /// Steps `n0 ..` of length `h`, one duration per element of `ns`; `u` and `y` hold the inputs
+    /// and outputs. Returns the OR of all statuses and a checksum of the outputs. Allocates nothing.
+    fn run(&self, n0: usize, ns: &mut [u64], u: &mut [f64], y: &mut [f64]) -> (u32, f64) {
+        assert!(u.len() == self.inputs.len() && y.len() == self.outputs.len());
+        let mut status = 0;
+        let mut checksum = 0.0;
+        for (k, d) in ns.iter_mut().enumerate() {
+            let t = (n0 + k) as f64 * self.h;
+            (self.fill)(t, u);
+            let start = Instant::now();
+            // SAFETY: c is a live instance; the arrays match the counts passed.
+            unsafe {
+                status |= (self.api.set_real)(self.c, self.inputs.as_ptr(), self.inputs.len(), u.as_ptr());
+                status |= (self.api.do_step)(self.c, t, self.h, 1);
+                status |= (self.api.get_real)(self.c, self.outputs.as_ptr(), self.outputs.len(), y.as_mut_ptr());
+            }
+            *d = start.elapsed().as_nanos() as u64;
+            checksum += y[0] + y[y.len() - 1];
         }
-        *d = start.elapsed().as_nanos() as u64;
-        checksum += out[0] + out[4] + out[20];
+        (status, std::hint::black_box(checksum))
     }
-    (status, std::hint::black_box(checksum))
 }
 
 fn check(what: &str, s: Status) -> Result<(), String> {
@@ -368,77 +210,100 @@ fn check(what: &str, s: Status) -> Result<(), String> {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn measure(
-    fmu: &Fmu,
-    desc: &Description,
+/// Bytes in use by malloc (glibc `mallinfo2().uordblks`): a second, independent view.
+fn in_use_bytes() -> usize {
+    // SAFETY: mallinfo2 only reads the allocator's statistics.
+    unsafe { libc::mallinfo2() }.uordblks
+}
+
+/// The allocation counter must see the dlopened FMU's allocations (its fmi2Instantiate
+/// allocates), else a zero in the loop would mean "nothing seen", not "nothing allocated".
+fn check_interposition(fmu: &Unpacked) -> Result<(), String> {
+    let sink = Sink::new(LogMode::Print);
+    let cb = sink.callbacks();
+    let name = c"interposition";
+    let guid = std::ffi::CString::new(fmu.desc.guid.as_str()).map_err(|e| e.to_string())?;
+    let res = std::ffi::CString::new(fmu.resources.as_str()).map_err(|e| e.to_string())?;
+    let counter = Counter::start(Scope::Process);
+    // SAFETY: valid strings and callbacks, alive for the instance; freed at once.
+    let c = unsafe {
+        (fmu.lib.api.instantiate)(name.as_ptr(), fmi_host::types::CO_SIMULATION, guid.as_ptr(), res.as_ptr(), &cb, 0, 0)
+    };
+    let (allocs, _) = counter.counts();
+    drop(counter);
+    if c.is_null() {
+        return Err(format!("{}: fmi2Instantiate returned NULL", fmu.dir.display()));
+    }
+    // SAFETY: the instance just made.
+    unsafe { (fmu.lib.api.free_instance)(c) };
+    if allocs == 0 {
+        return Err("the allocation counter saw no allocation in fmi2Instantiate: interposition is not working".into());
+    }
+    Ok(())
+}
+
+/// An instance of `layout` with every feature on (driving mode sport), initialized at t = 0 with
+/// the profile's inputs; messages printed. Returns it with the wheel radius and the instantiate
+/// and initialization times (µs).
+fn instance<'h>(
+    fmu: &'h Unpacked,
     vrs: &Vrs,
-    resources_url: &CStr,
-    layout: &'static str,
-    h: f64,
-    n: usize,
-    warmup: usize,
-) -> Result<Run, String> {
-    let guid = CString::new(desc.guid.as_str()).map_err(|e| e.to_string())?;
-    let cb = callbacks();
-    let layout_c = CString::new(layout).map_err(|e| e.to_string())?;
-    let name = CString::new(format!("bench_{layout}")).map_err(|e| e.to_string())?;
+    layout: &str,
+    name: &str,
+) -> Result<(Instance<'h>, f64, f64, f64), String> {
+    let opts = Options { resources: Some(&fmu.resources), log: LogMode::Print, ..Options::new(name) };
+    let t = Instant::now();
+    let f = Instance::new(&fmu.lib.api, &fmu.desc, &opts)?;
+    let instantiate_us = t.elapsed().as_secs_f64() * 1e6;
+    let layout_c = std::ffi::CString::new(layout).map_err(|e| e.to_string())?;
+    let t = Instant::now();
+    check("fmi2SetString(ParamsFile)", f.set_string_vr(&[vrs.params_file], &[&layout_c]))?;
+    check("fmi2SetBoolean(features)", f.set_boolean_vr(&vrs.features, &[1, 1, 1]))?;
+    if let Some(vr) = vrs.closed_loop {
+        check("fmi2SetBoolean(TV_closed_loop)", f.set_boolean_vr(&[vr], &[1]))?;
+    }
+    check("fmi2SetInteger(DrivingMode)", f.set_integer_vr(&[vrs.mode], &[2]))?;
+    check("fmi2SetupExperiment", f.setup_experiment(0.0, None))?;
+    check("fmi2EnterInitializationMode", f.enter_initialization_mode())?;
+    let mut r = [0.0];
+    check("fmi2GetReal(WheelRadius)", f.get_real_into(&[vrs.radius], &mut r))?;
+    let mut v0 = [0.0; 8];
+    profile(0.0, r[0], &mut v0);
+    check("fmi2SetReal(inputs)", f.set_real_vr(&vrs.inputs, &v0))?;
+    check("fmi2ExitInitializationMode", f.exit_initialization_mode())?;
+    let init_us = t.elapsed().as_secs_f64() * 1e6;
+    Ok((f, r[0], instantiate_us, init_us))
+}
+
+fn measure(fmu: &Unpacked, vrs: &Vrs, layout: &'static str, h: f64, n: usize, warmup: usize) -> Result<Run, String> {
     // everything the loop touches is allocated and paged in before it
     let mut ns = vec![1u64; n];
     let mut warm = vec![1u64; warmup];
+    let mut u = [0.0f64; 8];
     let mut out = [0.0f64; 21];
-    let mut v0 = [0.0; 8];
-    LOG_PRINT.store(true, Ordering::Relaxed);
-
-    let (a0, _) = malloc_count::counts();
-    let t = Instant::now();
-    // SAFETY: FMI 2.0 calling sequence on one instance; all pointers live for the calls.
-    let c =
-        unsafe { (fmu.instantiate)(name.as_ptr(), CO_SIMULATION, guid.as_ptr(), resources_url.as_ptr(), &cb, 0, 0) };
-    let instantiate_us = t.elapsed().as_secs_f64() * 1e6;
-    if c.is_null() {
-        return Err(format!("{layout}: fmi2Instantiate returned NULL"));
-    }
-    let (a1, _) = malloc_count::counts();
-    if a1 == a0 {
-        return Err("the allocation counter saw no allocation in fmi2Instantiate: interposition is not working".into());
-    }
-    let radius;
-    let t = Instant::now();
-    unsafe {
-        check("fmi2SetString(ParamsFile)", (fmu.set_string)(c, &vrs.params_file, 1, &layout_c.as_ptr()))?;
-        check("fmi2SetBoolean(features)", (fmu.set_boolean)(c, vrs.features.as_ptr(), 3, [1, 1, 1].as_ptr()))?;
-        if let Some(vr) = vrs.closed_loop {
-            check("fmi2SetBoolean(TV_closed_loop)", (fmu.set_boolean)(c, &vr, 1, &1))?;
-        }
-        check("fmi2SetInteger(DrivingMode)", (fmu.set_integer)(c, &vrs.mode, 1, &2))?;
-        check("fmi2SetupExperiment", (fmu.setup)(c, 0, 0.0, 0.0, 0, 0.0))?;
-        check("fmi2EnterInitializationMode", (fmu.enter_init)(c))?;
-        let mut r = 0.0;
-        check("fmi2GetReal(WheelRadius)", (fmu.get_real)(c, &vrs.radius, 1, &mut r))?;
-        radius = r;
-        profile(0.0, radius, &mut v0);
-        check("fmi2SetReal(inputs)", (fmu.set_real)(c, vrs.inputs.as_ptr(), 8, v0.as_ptr()))?;
-        check("fmi2ExitInitializationMode", (fmu.exit_init)(c))?;
-    }
-    let init_us = t.elapsed().as_secs_f64() * 1e6;
+    let (f, radius, instantiate_us, init_us) = instance(fmu, vrs, layout, &format!("bench_{layout}"))?;
+    let fill = move |t: f64, u: &mut [f64]| {
+        let mut v = [0.0; 8];
+        profile(t, radius, &mut v);
+        u.copy_from_slice(&v);
+    };
+    let stepper = Stepper { api: f.api, c: f.c, inputs: &vrs.inputs, outputs: &vrs.outputs, h, fill: &fill };
 
     // warm up (caches, branch predictors, CPU frequency), then the timed loop
-    let (s, _) = steps(fmu, c, vrs, h, radius, 0, &mut warm, &mut out);
+    let (s, _) = stepper.run(0, &mut warm, &mut u, &mut out);
     check("warm-up steps", s)?;
-    LOG_PRINT.store(false, Ordering::Relaxed);
-    let logs0 = LOG_CALLS.load(Ordering::Relaxed);
-    let heap0 = malloc_count::in_use_bytes();
-    let (a0, f0) = malloc_count::counts();
-    let (bad_status, checksum) = steps(fmu, c, vrs, h, radius, warmup, &mut ns, &mut out);
-    let (a1, f1) = malloc_count::counts();
-    let heap1 = malloc_count::in_use_bytes();
-    let log_calls = LOG_CALLS.load(Ordering::Relaxed) - logs0;
-    LOG_PRINT.store(true, Ordering::Relaxed);
-    unsafe {
-        check("fmi2Terminate", (fmu.terminate)(c))?;
-        (fmu.free)(c);
-    }
+    f.sink().set_mode(LogMode::Count);
+    let logs0 = f.sink().count();
+    let heap0 = in_use_bytes();
+    let counter = Counter::start(Scope::Process);
+    let (bad_status, checksum) = stepper.run(warmup, &mut ns, &mut u, &mut out);
+    let (allocs, frees) = counter.counts();
+    drop(counter);
+    let heap1 = in_use_bytes();
+    let log_calls = f.sink().count() - logs0;
+    f.sink().set_mode(LogMode::Print);
+    check("fmi2Terminate", f.terminate())?;
+    drop(f);
     if !out.iter().all(|x| x.is_finite()) {
         return Err(format!("{layout}: non-finite output {out:?}"));
     }
@@ -452,8 +317,8 @@ fn measure(
         sum_ns,
         instantiate_us,
         init_us,
-        allocs: a1 - a0,
-        frees: f1 - f0,
+        allocs,
+        frees,
         heap_delta: heap1 as i64 - heap0 as i64,
         log_calls,
         bad_status,
@@ -590,13 +455,18 @@ struct Args {
     warmup: usize,
     cpu: Option<usize>,
     fifo: bool,
-    out: PathBuf,
+    /// None: out/bench.md, or out/bench_reference.md with --reference
+    out: Option<PathBuf>,
     fmpy: PathBuf,
     /// only this layout / this step (ms), for profiling
     only: Option<String>,
     step_ms: Option<f64>,
     /// also `TV_closed_loop` = true
     closed_loop: bool,
+    /// the Reference FMU Feedthrough: run the comparison instead of the table
+    reference: Option<PathBuf>,
+    /// steps per block of the interleaved comparison
+    block: usize,
 }
 
 fn args() -> Result<Args, String> {
@@ -608,11 +478,13 @@ fn args() -> Result<Args, String> {
         warmup: 50_000,
         cpu: Some(last_cpu),
         fifo: false,
-        out: root.join("out/bench.md"),
+        out: None,
         fmpy: root.join("out/bench_fmpy.md"),
         only: None,
         step_ms: None,
         closed_loop: false,
+        reference: None,
+        block: 1000,
     };
     let v: Vec<String> = std::env::args().skip(1).collect();
     let mut i = 0;
@@ -625,9 +497,11 @@ fn args() -> Result<Args, String> {
             "--cpu" => {
                 a.cpu = if val()? == "none" { None } else { Some(val()?.parse().map_err(|e| format!("--cpu: {e}"))?) }
             }
-            "--out" => a.out = val()?.into(),
+            "--out" => a.out = Some(val()?.into()),
             "--fmpy" => a.fmpy = val()?.into(),
             "--only" => a.only = Some(val()?),
+            "--reference" => a.reference = Some(val()?.into()),
+            "--block" => a.block = val()?.parse().map_err(|e| format!("--block: {e}"))?,
             "--closed-loop" => {
                 a.closed_loop = true;
                 i += 1;
@@ -646,27 +520,45 @@ fn args() -> Result<Args, String> {
     if a.steps == 0 {
         return Err("--steps must be > 0".into());
     }
+    if a.block == 0 {
+        return Err("--block must be > 0".into());
+    }
+    if a.out.is_none() {
+        a.out = Some(root.join(if a.reference.is_some() { "out/bench_reference.md" } else { "out/bench.md" }));
+    }
     Ok(a)
+}
+
+fn write_report(out: &Path, text: &str) -> Result<(), String> {
+    if let Some(d) = out.parent() {
+        std::fs::create_dir_all(d).map_err(|e| e.to_string())?;
+    }
+    std::fs::write(out, text).map_err(|e| format!("{}: {e}", out.display()))?;
+    println!("{text}");
+    println!("(written to {})", out.display());
+    Ok(())
 }
 
 fn run() -> Result<(), String> {
     let a = args()?;
+    let out = a.out.clone().expect("set by args()");
     let mut header = vec![format!("machine: {}", machine())];
     header.push(format!("host: {}, {}", pin(a.cpu), if a.fifo { fifo() } else { "SCHED_OTHER".into() }));
 
     // unpack the FMU as a host does
-    let dir = std::env::temp_dir().join(format!("evprop-bench-{}", std::process::id()));
-    let file = std::fs::File::open(&a.fmu).map_err(|e| format!("{}: {e} (run `make fmu`)", a.fmu.display()))?;
-    zip::ZipArchive::new(file).and_then(|mut z| z.extract(&dir)).map_err(|e| format!("{}: {e}", a.fmu.display()))?;
-    let xml = std::fs::read_to_string(dir.join("modelDescription.xml")).map_err(|e| e.to_string())?;
-    let desc = Description::parse(&xml)?;
-    let vrs = Vrs::new(&desc, a.closed_loop)?;
-    let so = dir.join("binaries/linux64/EvPropulsion.so");
-    let resources = CString::new(format!("file://{}", dir.join("resources").display())).map_err(|e| e.to_string())?;
-    let t = Instant::now();
-    let fmu = Fmu::load(&so)?;
-    let dlopen_us = t.elapsed().as_secs_f64() * 1e6;
-    header.push(format!("FMU: {} (GUID {}), dlopen {dlopen_us:.0} µs", a.fmu.display(), desc.guid));
+    let fmu = Unpacked::open(&a.fmu, "bench").map_err(|e| format!("{e} (run `make fmu`)"))?;
+    let vrs = Vrs::new(&fmu.desc, a.closed_loop)?;
+    let dlopen_us = fmu.load_time.as_secs_f64() * 1e6;
+    header.push(format!("FMU: {} (GUID {}), dlopen {dlopen_us:.0} µs", a.fmu.display(), fmu.desc.guid));
+    check_interposition(&fmu)?;
+    if let Some(path) = &a.reference {
+        let reference = Unpacked::open(path, "reference")?;
+        header.push(format!("reference: {} (GUID {})", path.display(), reference.desc.guid));
+        header.push(lock_memory().to_owned());
+        let overhead = timer_overhead();
+        header.push(format!("timer: std::time::Instant, {overhead} ns per reading pair (included in every figure)"));
+        return reference::compare(&fmu, &reference, &vrs, &a, &header, &out);
+    }
     header.push(lock_memory().to_owned());
     if a.closed_loop {
         header.push("TV_closed_loop = true: closed-loop yaw-rate torque vectoring on every run".to_owned());
@@ -684,7 +576,7 @@ fn run() -> Result<(), String> {
             if a.only.as_ref().is_some_and(|o| o != layout) {
                 continue;
             }
-            let r = measure(&fmu, &desc, &vrs, &resources, layout, h, a.steps, a.warmup)?;
+            let r = measure(&fmu, &vrs, layout, h, a.steps, a.warmup)?;
             eprintln!(
                 "{layout:>20} h={:>2} ms  median {:>6} ns  p99.9 {:>6} ns  max {:>8} ns  allocs {} frees {}  (checksum {:.3e})",
                 h * 1e3,
@@ -698,18 +590,12 @@ fn run() -> Result<(), String> {
             runs.push(r);
         }
     }
-    let _ = std::fs::remove_dir_all(&dir);
+    drop(fmu);
 
     let fmpy = std::fs::read_to_string(&a.fmpy).unwrap_or_else(|_| {
         format!("(fmpy timing not found at {}: `make bench` runs bench/fmpy_bench.py first)\n", a.fmpy.display())
     });
-    let text = report(&runs, &header, &fmpy);
-    if let Some(d) = a.out.parent() {
-        std::fs::create_dir_all(d).map_err(|e| e.to_string())?;
-    }
-    std::fs::write(&a.out, &text).map_err(|e| format!("{}: {e}", a.out.display()))?;
-    println!("{text}");
-    println!("(written to {})", a.out.display());
+    write_report(&out, &report(&runs, &header, &fmpy))?;
 
     let bad: Vec<String> = runs
         .iter()

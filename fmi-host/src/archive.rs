@@ -3,6 +3,7 @@
 //! `binaries/linux64/<modelIdentifier>.so` dlopened, and the `file:` URI of `resources/`.
 
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 use crate::api::Library;
 use crate::description::Description;
@@ -18,6 +19,8 @@ pub struct Unpacked {
     pub lib: Library,
     /// fmuResourceLocation: `file://<dir>/resources`
     pub resources: String,
+    /// how long dlopen and the symbol lookups took
+    pub load_time: Duration,
 }
 
 impl Unpacked {
@@ -34,13 +37,14 @@ impl Unpacked {
             let desc = Description::parse(&xml).map_err(|e| format!("{}: {e}", fmu.display()))?;
             let id =
                 desc.co_simulation.clone().ok_or_else(|| format!("{}: no CoSimulation interface", fmu.display()))?;
+            let t = Instant::now();
             let lib = Library::load(&dir.join("binaries").join(PLATFORM).join(format!("{id}.so")))?;
-            Ok((desc, lib))
+            Ok((desc, lib, t.elapsed()))
         })();
         match opened {
-            Ok((desc, lib)) => {
+            Ok((desc, lib, load_time)) => {
                 let resources = format!("file://{}", dir.join("resources").display());
-                Ok(Unpacked { dir, desc, lib, resources })
+                Ok(Unpacked { dir, desc, lib, resources, load_time })
             }
             Err(e) => {
                 let _ = std::fs::remove_dir_all(&dir);
