@@ -417,7 +417,8 @@ fn resolve(vars: &[Var], flat: &BTreeMap<String, toml::Value>) -> Vec<Resolved> 
             assert!(v.variability != "continuous", "{}: only Real can be continuous", v.name);
         }
         let start = match v.causality.as_str() {
-            "parameter" if v.ty == "String" => v.start.clone(),
+            // ParamsFile names the defaults file itself, so its start is in the table
+            "parameter" if v.ty == "String" && v.start.is_some() => v.start.clone(),
             "parameter" => {
                 assert!(v.start.is_none(), "{}: a parameter's start value belongs in params/default.toml", v.name);
                 Some(

@@ -277,7 +277,9 @@ fn outputs_stay_finite_and_inside_the_limits_with_hostile_inputs() {
                 for (((m, _), tm), trq) in motors.iter().zip(&t_max).zip(trqs) {
                     assert!(trq.abs() <= tm * (1.0 + 1e-9), "{layout}/{scenario}, t = {t}: {m} = {trq} > {tm}");
                 }
-                let [limit, p] = f.get_real(&["Battery.PowerLimitDischarge", "Battery.Power"])[..] else {
+                let [limit, p, losses] =
+                    f.get_real(&["Battery.PowerLimitDischarge", "Battery.Power", "PT.PowerLoss"])[..]
+                else {
                     unreachable!()
                 };
                 if limit != last_limit {
@@ -285,9 +287,12 @@ fn outputs_stay_finite_and_inside_the_limits_with_hostile_inputs() {
                     last_limit = limit;
                 }
                 if since_change >= SETTLE && scenario != 1 {
-                    // 1 W absolute: a limit of 0 W has no 2 %
+                    // 1 W absolute: a limit of 0 W has no 2 %. With loss maps (losses.toml) the
+                    // limit holds for the motors' power with their losses, except that a limit
+                    // below the motors' losses at their speed (the no-load iron losses of spinning
+                    // motors) is exceeded by them (README, Status and limits)
                     assert!(
-                        p <= limit * 1.02 + 1.0,
+                        p <= limit * 1.02 + 1.0 || (losses > 0.0 && p <= limit.max(0.0) + losses + 1.0),
                         "{layout}/{scenario}, t = {t}: Battery.Power = {p} W > limit {limit} W"
                     );
                     if limit > 0.0 {

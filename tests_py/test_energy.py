@@ -86,3 +86,61 @@ def test_the_ideal_default_battery_changes_nothing(slave, make_slave):
     for k in ("Battery.Power", "Battery.Energy"):
         assert np.array_equal(y0[:, C[k]], y1[:, C[k]]), k
     assert y1[-1, C["Battery.PowerLoss"]] > 0.0
+
+
+def test_energy_balance_with_losses_in_traction_and_regeneration(slave):
+    """params/losses.toml (every loss on): over 3 s of traction then 3 s of regeneration against
+    wheels held at 20 m/s, the battery's terminal energy equals the wheel work plus PT.PowerLoss
+    within 1 % in each phase; the motors' and inverters' efficiency (wheel work / battery energy in
+    traction, battery energy / wheel work in regeneration) is 0.70-0.98; Battery.Current =
+    Battery.Power / Battery.Voltage throughout."""
+    outs = [*OUT, "PT.PowerLoss", *[f"PT.W{w}.Trq_Drive" for w in WHEELS]]
+    c = {n: i for i, n in enumerate(outs)}
+    w = 20.0 / R_WHEEL
+    vals = {f"PT.W{p}.rotv": w for p in WHEELS}
+    vals.update({f"TorqueRequest.{p}": 400.0 for p in WHEELS})
+    slave.init("losses.toml", vals)
+
+    def inputs(k):
+        return {f"TorqueRequest.{p}": -300.0 for p in WHEELS} if k == 3000 else None
+
+    y = run_steps(slave, 6000, outputs=outs, inputs=inputs)[1]
+    wheel = sum(y[:, c[f"PT.W{p}.Trq_Drive"]] for p in WHEELS) * w
+    for lo, hi, kind in ((0, 3000, "traction"), (3000, 6000, "regeneration")):
+        part = slice(lo, hi + 1)
+        e_batt = np.trapezoid(y[part, c["Battery.Power"]], dx=1e-3)
+        e_wheel = np.trapezoid(wheel[part], dx=1e-3)
+        e_loss = np.trapezoid(y[part, c["PT.PowerLoss"]], dx=1e-3)
+        assert e_loss > 0.0
+        assert e_batt == pytest.approx(e_wheel + e_loss, rel=0.01), kind
+        eff = e_wheel / e_batt if kind == "traction" else e_batt / e_wheel
+        print(f"{kind}: battery {e_batt / 1e3:.2f} kJ, wheels {e_wheel / 1e3:.2f} kJ, losses {e_loss / 1e3:.2f} kJ, "
+              f"balance error {(e_batt - e_wheel - e_loss) / abs(e_batt):.2e}, efficiency {eff:.3f}")
+        assert 0.70 <= eff <= 0.98, (kind, eff)
+    i, p, v = (y[1:, c[k]] for k in ("Battery.Current", "Battery.Power", "Battery.Voltage"))
+    assert np.allclose(i, p / v, rtol=1e-9)
+
+
+def test_without_loss_maps_nothing_is_lost(slave):
+    """The default (no loss map): PT.PowerLoss = 0 and Battery.Power = the sum of T x w of the
+    motors exactly, as in the report."""
+    motors = [f"PT.Motor.{p}.{q}" for p in ("FL", "FR", "RL", "RR") for q in ("Trq", "rotv")]
+    outs = ["PT.PowerLoss", "Battery.Power", *motors]
+    vals = {f"PT.W{p}.rotv": 20.0 / R_WHEEL for p in WHEELS}
+    vals.update({f"TorqueRequest.{p}": 400.0 for p in WHEELS})
+    slave.init("awd_2x2.toml", vals)
+    y = run_steps(slave, 500, outputs=outs)[1]
+    assert np.all(y[:, 0] == 0.0)
+    mech = sum(y[:, 2 + 2 * k] * y[:, 3 + 2 * k] for k in range(4))
+    assert np.array_equal(y[:, 1], mech)
+
+
+def test_the_shipped_loss_map_is_its_stated_model():
+    """params/loss_pmsm_100kw.toml is what cosim/loss_map.py's loss model writes, and that model
+    has the efficiencies its docstring states (rated point 95.4 %, 50 N m at 1000 rad/s 97 %)."""
+    from cosim import loss_map
+
+    assert loss_map.FILE.read_text() == loss_map.text()
+    eff = lambda t, w: t * w / (t * w + loss_map.loss_w(t, w))  # noqa: E731
+    assert eff(250.0, 400.0) == pytest.approx(0.954, abs=0.001)
+    assert eff(50.0, 1000.0) == pytest.approx(0.970, abs=0.001)

@@ -217,5 +217,7 @@ def test_parameter_start_values_are_params_default_toml(variables, default_param
         start = params[name].start
         if isinstance(value, bool):
             assert str(start).lower() == str(value).lower(), name
+        elif isinstance(value, str):
+            assert start == value, name
         else:
             assert float(start) == pytest.approx(float(value), rel=1e-15), name

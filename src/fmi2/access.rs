@@ -8,6 +8,7 @@ use super::instance::{Failed, Instance, R};
 use super::machine::State;
 use super::types::*;
 use crate::fmu::generated::{self as g, VARIABLES};
+use crate::fmu::loss_map;
 use crate::fmu::table::{Causality, VarInfo, VarType, Variability};
 use crate::model::Vars;
 
@@ -71,9 +72,8 @@ impl Instance {
     /// The returned pointers stay valid until the next call on this instance (FMI 2.0 rule).
     pub fn get_string(&mut self, vrs: &[Fmi2ValueReference], out: &mut [Fmi2String]) -> R {
         for (vr, o) in vrs.iter().zip(out.iter_mut()) {
-            // The only String variable is ParamsFile, mirrored in params_file_c.
             self.index("fmi2GetString", VarType::String, *vr)?;
-            *o = self.params_file_c.as_ptr();
+            *o = self.strings_c[*vr as usize].as_ptr();
         }
         Ok(FMI2_OK)
     }
@@ -241,14 +241,14 @@ impl Instance {
         Ok(FMI2_OK)
     }
 
-    /// The only String variable is `ParamsFile`: setting it loads that file at once (only before
-    /// initialization: it is fixed), so errors surface at the call that caused them. Atomic: if
-    /// any value of the call is rejected, none is applied.
+    /// The String variables are fixed parameters, file names: `ParamsFile` is loaded at once,
+    /// a loss map is read and checked at once, so errors surface at the call that caused them.
+    /// Atomic: if any value of the call is rejected, none is applied.
     pub fn set_string(&mut self, vrs: &[Fmi2ValueReference], vals: &[&CStr]) -> R {
-        let saved = (self.vars.clone(), self.params_file_c.clone());
+        let saved = (self.vars.clone(), self.strings_c.clone());
         let r = self.set_string_each(vrs, vals);
         if r.is_err() {
-            (self.vars, self.params_file_c) = saved;
+            (self.vars, self.strings_c) = saved;
         }
         r
     }
@@ -257,12 +257,18 @@ impl Instance {
         for (vr, s) in vrs.iter().zip(vals) {
             let i = self.index("fmi2SetString", VarType::String, *vr)?;
             self.settable("fmi2SetString", &VARIABLES[i])?;
+            let var = VARIABLES[i].name;
             let Ok(name) = s.to_str() else {
-                return Err(self.error(format_args!("fmi2SetString: ParamsFile is not valid UTF-8")));
+                return Err(self.error(format_args!("fmi2SetString: {var} is not valid UTF-8")));
             };
-            self.load_params_file(name)?;
+            if var == "ParamsFile" {
+                self.load_params_file(name)?;
+            } else if let Err(e) = loss_map::check(name, self.resources.as_deref()) {
+                return Err(self.error(format_args!("fmi2SetString: {var}: {e}")));
+            }
+            self.host_set[i] = true;
             g::set_string(self.vars_for_set(), i, name);
-            self.params_file_c = (*s).to_owned();
+            self.strings_c[*vr as usize] = (*s).to_owned();
         }
         Ok(FMI2_OK)
     }

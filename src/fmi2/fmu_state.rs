@@ -2,8 +2,6 @@
 //! (set by the host, warned), as a header in front of the variables and the model
 //! (`crate::fmu::state`).
 
-use std::ffi::CString;
-
 use super::instance::{Instance, R};
 use super::machine::State;
 use super::types::*;
@@ -59,7 +57,7 @@ impl Instance {
                     self.host_set[i] = *set;
                     self.warned[i] = *warned;
                 }
-                self.params_file_c = CString::new(vars.params_file.as_str()).unwrap_or_default();
+                self.strings_c = super::instance::strings_of(&vars);
                 self.vars = vars;
                 self.model = model;
                 Ok(FMI2_OK)

@@ -14,8 +14,8 @@ use std::path::PathBuf;
 use super::logger::Logger;
 use super::machine::State;
 use super::types::*;
-use crate::fmu::generated::{LogCategory, N_VARS};
-use crate::fmu::params;
+use crate::fmu::generated::{self as g, LogCategory, N_VARS};
+use crate::fmu::{loss_map, params};
 use crate::model::{Model, Vars};
 
 /// Marks a live instance, to catch a host passing a pointer that is not one of ours.
@@ -27,19 +27,28 @@ pub struct Instance {
     pub magic: u64,
     logger: Logger,
     pub state: State,
-    resources: Option<PathBuf>,
+    pub(super) resources: Option<PathBuf>,
     /// values before the model is built (Instantiated, InitializationMode)
     pub(super) vars: Vars,
     /// the variables the host set explicitly: a parameter file never overwrites them
     pub(super) host_set: [bool; N_VARS],
     pub(super) model: Option<Model>,
     pub(super) start_time: f64,
-    pub(super) params_file_c: CString,
+    /// every String variable's value as a C string, by value reference (valid until the next
+    /// call, FMI 2.0 section 2.1.7)
+    pub(super) strings_c: Vec<CString>,
     /// outputs must be recomputed from new inputs before the next get
     pub(super) outputs_dirty: bool,
     /// an out-of-range warning was logged for this input and no valid value came since:
     /// a host that sets the same bad value at 1 kHz gets one line, not a thousand a second
     pub(super) warned: [bool; N_VARS],
+}
+
+/// Every String variable of `vars` as a C string, by value reference.
+pub(super) fn strings_of(vars: &Vars) -> Vec<CString> {
+    (0..g::STRING_INDEX.len())
+        .map(|vr| CString::new(g::get_string(vars, g::STRING_INDEX[vr])).unwrap_or_default())
+        .collect()
 }
 
 /// What went wrong, already logged.
@@ -54,7 +63,7 @@ impl Instance {
             logger: Logger::new(name, callbacks, logging_on),
             state: State::Instantiated,
             resources,
-            params_file_c: CString::new(vars.params_file.as_str()).unwrap_or_default(),
+            strings_c: strings_of(&vars),
             vars,
             host_set: [false; N_VARS],
             model: None,
@@ -128,7 +137,12 @@ impl Instance {
     /// Validates the parameters and builds the model (unless already built for these values).
     pub(super) fn build(&mut self, func: &str) -> Result<(), Failed> {
         if self.model.is_none() {
-            match Model::new(self.vars.clone(), self.start_time) {
+            // the tables the parameters name are read here, the model reads no files
+            let mut vars = self.vars.clone();
+            if let Err(e) = loss_map::load(&mut vars, self.resources.as_deref()) {
+                return Err(self.error(format_args!("{func}: {e}")));
+            }
+            match Model::new(vars, self.start_time) {
                 Ok(m) => self.model = Some(m),
                 Err(e) => return Err(self.error(format_args!("{func}: invalid parameters: {e}"))),
             }
@@ -152,7 +166,7 @@ impl Instance {
         self.host_set = [false; N_VARS];
         self.model = None;
         self.start_time = 0.0;
-        self.params_file_c = CString::new(self.vars.params_file.as_str()).unwrap_or_default();
+        self.strings_c = strings_of(&self.vars);
         self.outputs_dirty = false;
         self.warned = [false; N_VARS];
         self.state = State::Instantiated;
@@ -192,8 +206,13 @@ impl Instance {
         if let Err(e) = params::apply_file(&mut vars, &keep, &text, &origin) {
             return Err(self.error(format_args!("ParamsFile: {e}")));
         }
+        // a table the file names must be readable now, not only when the model is built
+        if let Err(e) = loss_map::load(&mut vars.clone(), self.resources.as_deref()) {
+            return Err(self.error(format_args!("ParamsFile: {origin}: {e}")));
+        }
         self.vars = vars;
         self.model = None;
+        self.strings_c = strings_of(&self.vars);
         self.log(FMI2_OK, LogCategory::Params, format_args!("ParamsFile: applied {origin}"));
         Ok(())
     }

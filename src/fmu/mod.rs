@@ -6,10 +6,12 @@
 //!   `params/default.toml`;
 //! - [`table`]: the variables' metadata and the range check;
 //! - [`params`]: parameter files (the shipped layouts and the host's `ParamsFile`) and their rules;
+//! - [`loss_map`]: motor loss-map files, loaded into the variables before the model is built;
 //! - [`files`]: every file a parameter points at is read here, bounded in size and never blocking;
 //! - [`state`]: the serialized FMU-state format.
 
 pub mod files;
+pub mod loss_map;
 pub mod params;
 pub mod state;
 pub mod table;

@@ -133,14 +133,19 @@ pub fn validate(vars: &Vars) -> Result<(), String> {
 
 /// The parameter files shipped in the FMU's `resources/params/` (name, content), embedded so the
 /// in-process model and tests can use them too.
-pub const SHIPPED_FILES: [(&str, &str); 6] = [
+pub const SHIPPED_FILES: [(&str, &str); 7] = [
     ("default.toml", include_str!("../../params/default.toml")),
     ("rwd.toml", include_str!("../../params/rwd.toml")),
     ("fwd.toml", include_str!("../../params/fwd.toml")),
     ("awd_1x1.toml", include_str!("../../params/awd_1x1.toml")),
     ("awd_2x2.toml", include_str!("../../params/awd_2x2.toml")),
     ("trimotor_1f2r.toml", include_str!("../../params/trimotor_1f2r.toml")),
+    ("losses.toml", include_str!("../../params/losses.toml")),
 ];
+
+/// The other files shipped in `resources/params/` (loss maps), embedded likewise.
+pub const SHIPPED_TABLES: [(&str, &str); 1] =
+    [("loss_pmsm_100kw.toml", include_str!("../../params/loss_pmsm_100kw.toml"))];
 
 /// Reads the parameter file `name` (the value of `ParamsFile`): an absolute path as given,
 /// otherwise a file name in the FMU's `resources/params/` (`resources`, when the host gave a
@@ -160,10 +165,10 @@ pub fn read_file(name: &str, resources: Option<&Path>) -> Result<(String, String
     if let Some(p) = on_disk {
         return files::read_text(&p).map(|t| (t, format!("resources/params/{name}")));
     }
-    match SHIPPED_FILES.iter().find(|(n, _)| *n == name) {
+    match SHIPPED_FILES.iter().chain(&SHIPPED_TABLES).find(|(n, _)| *n == name) {
         Some((_, t)) => Ok(((*t).to_owned(), format!("{name} (built in)"))),
         None => {
-            let shipped: Vec<&str> = SHIPPED_FILES.iter().map(|(n, _)| *n).collect();
+            let shipped: Vec<&str> = SHIPPED_FILES.iter().chain(&SHIPPED_TABLES).map(|(n, _)| *n).collect();
             Err(format!("no parameter file \"{name}\" in resources/params/ (shipped: {})", shipped.join(", ")))
         }
     }

@@ -11,11 +11,12 @@
 
 use super::generated::{self as g, GUID, N_VARS, VARIABLES};
 use super::table::VarType;
+use crate::model::powertrain::loss_map::LossMap;
 use crate::model::snapshot::{Reader, Snapshot, Writer};
 use crate::model::{Model, Vars};
 
 /// Bumped whenever the layout changes; older states are rejected with a clear message.
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 const MAGIC: &[u8; 4] = b"EVPS";
 
 fn fnv1a(b: &[u8]) -> u64 {
@@ -96,7 +97,11 @@ pub fn serialize(header: &[u8], vars: &Vars, model: Option<&Model>) -> Vec<u8> {
     w.u32(FORMAT_VERSION);
     w.bytes(GUID.as_bytes());
     w.bytes(header);
-    write_vars(&mut w, model.map_or(vars, |m| &m.vars));
+    let v = model.map_or(vars, |m| &m.vars);
+    write_vars(&mut w, v);
+    // the tables the parameters name, as read when the model was built (a restore reads no file)
+    v.params.front.loss_map.save(&mut w);
+    v.params.rear.loss_map.save(&mut w);
     match model {
         Some(m) => {
             w.u8(1);
@@ -136,7 +141,9 @@ pub fn deserialize(bytes: &[u8]) -> Result<Restored<'_>, String> {
         return Err(format!("FMU state is from another FMU (GUID {}), not {GUID}", String::from_utf8_lossy(guid)));
     }
     let header = r.bytes()?;
-    let vars = read_vars(&mut r)?;
+    let mut vars = read_vars(&mut r)?;
+    vars.params.front.loss_map = LossMap::restore(&mut r)?;
+    vars.params.rear.loss_map = LossMap::restore(&mut r)?;
     let model = if r.bool()? { Some(read_model(&mut r, vars.clone())?) } else { None };
     if r.position() != body.len() - 4 {
         return Err("FMU state has trailing bytes".into());

@@ -116,6 +116,10 @@ pub struct Outputs {
     pub motor_torque: [f64; 6],
     /// rad/s, positions F R FL FR RL RR
     pub motor_speed: [f64; 6],
+    /// W, motor and inverter loss, positions F R FL FR RL RR
+    pub motor_power_loss: [f64; 6],
+    /// W, all powertrain losses (the motors' and inverters')
+    pub power_loss: f64,
     /// W
     pub battery_power: f64,
     /// J

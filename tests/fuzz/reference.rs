@@ -196,7 +196,8 @@ pub fn apply(op: &Op, r: &Ref, status: Fmi2Status, obs: &Obs, log_warn: bool) ->
                     VarType::Integer => obs.ints[k] as f64,
                     VarType::Boolean => obs.bools[k] as f64,
                     VarType::String => {
-                        if obs.strs[k].as_deref() != Some(&r.params_file[..]) {
+                        // ParamsFile is known; the loss-map names follow the files (not modelled)
+                        if VARIABLES[i].name == "ParamsFile" && obs.strs[k].as_deref() != Some(&r.params_file[..]) {
                             return None;
                         }
                         continue;
@@ -255,7 +256,10 @@ pub fn apply(op: &Op, r: &Ref, status: Fmi2Status, obs: &Obs, log_warn: bool) ->
             let vals: &[(u32, Str)] = if *ptrs != Ptrs::Valid { &[] } else { vals };
             for (vr, s) in vals {
                 match index(VarType::String, *vr) {
-                    Some(i) if r.settable(i) && s.loads() => {}
+                    // the fuzzer's strings are parameter files or bad names: ParamsFile takes the
+                    // files; a loss-map parameter takes only "" (no map)
+                    Some(i) if r.settable(i) && VARIABLES[i].name == "ParamsFile" && s.loads() => {}
+                    Some(i) if r.settable(i) && VARIABLES[i].name != "ParamsFile" && matches!(s, Str::Bad("")) => {}
                     _ => return err_only,
                 }
             }
@@ -263,7 +267,11 @@ pub fn apply(op: &Op, r: &Ref, status: Fmi2Status, obs: &Obs, log_warn: bool) ->
                 return None;
             }
             let mut n = r.clone();
-            for (_, s) in vals {
+            for (vr, s) in vals {
+                if index(VarType::String, *vr).is_some_and(|i| VARIABLES[i].name != "ParamsFile") {
+                    n.touched_params();
+                    continue;
+                }
                 n.params_file = match s {
                     Str::Shipped(f) => f.as_bytes().to_vec(),
                     Str::RepoAbs(f) => repo_params(f).into_bytes(),

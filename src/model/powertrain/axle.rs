@@ -14,6 +14,10 @@ pub struct AxleParams {
     pub trans_ratio: f64,
     pub motor: MotorParams,
     pub shaft: ShaftParams,
+    /// `PTparams.<Axle>.Motor.LossMap`: the loss table's file name ("" = lossless)
+    pub loss_map_file: String,
+    /// the table itself, loaded by the interface layer when the model is built
+    pub loss_map: super::loss_map::LossMap,
 }
 
 /// One axle of the powertrain.

@@ -9,12 +9,15 @@ pub mod axle;
 pub mod battery;
 pub mod drive_unit;
 pub mod driveshaft;
+pub mod loss_map;
 pub mod motor;
 pub mod power_limit;
 pub mod transmission;
 
 use axle::Axle;
 use battery::Battery;
+use loss_map::LossMap;
+use motor::MotorParams;
 use power_limit::MAX_UNITS;
 
 use crate::model::powertrain::axle::AxleParams;
@@ -37,6 +40,11 @@ pub struct Powertrain {
     pub energy: f64,
     /// state of charge
     pub battery: Battery,
+    /// per axle: the motor loss table (fixed parameter, copied at initialization; empty =
+    /// lossless) and the motor it is scaled to (the tunable parameters of the last tick)
+    losses: [(LossMap, MotorParams); 2],
+    /// whether any axle has a loss map (the lossless report model skips all loss work)
+    lossy: bool,
 }
 
 /// Output slot (positions F R FL FR RL RR) of unit `k` of axle `a`.
@@ -51,6 +59,25 @@ fn slot(axle: &Axle, a: usize, k: usize) -> usize {
 fn derated(m: &crate::model::powertrain::motor::MotorParams, d: f64) -> crate::model::powertrain::motor::MotorParams {
     let d = d.clamp(0.0, 1.0);
     crate::model::powertrain::motor::MotorParams { t_max: m.t_max * d, p_max: m.p_max * d, ..m.clone() }
+}
+
+/// The mechanical powers (motoring, generating magnitudes, W) that keep a motor with loss map
+/// `map` at speed `w` within its battery shares `p_motoring`, `p_generating` (electrical
+/// magnitudes). Motoring draws P_mech + loss, generating returns P_mech − loss; the loss is taken
+/// at the torque the share alone would give (P/|ω|), which is at least (motoring) or at most
+/// (generating) the torque that results, so the battery's side stays within its share.
+#[inline(never)]
+fn mechanical_shares(map: &LossMap, m: &MotorParams, w: f64, p_motoring: f64, p_generating: f64) -> (f64, f64) {
+    let wa = w.abs();
+    if wa.is_nan() || wa <= 0.0 || (!p_motoring.is_finite() && !p_generating.is_finite()) {
+        return (p_motoring, p_generating);
+    }
+    let dir = if w < 0.0 { -1.0 } else { 1.0 };
+    let t_m = (p_motoring / wa).min(m.t_max);
+    let t_g = (p_generating / wa).min(m.t_max);
+    let pm = if p_motoring.is_finite() { (p_motoring - map.loss_w(m, dir * t_m, w)).max(0.0) } else { p_motoring };
+    let pg = if p_generating.is_finite() { p_generating + map.loss_w(m, -dir * t_g, w) } else { p_generating };
+    (pm, pg)
 }
 
 fn pair(w: &[f64; 4], axle: usize) -> [f64; 2] {
@@ -73,6 +100,11 @@ impl Powertrain {
             axles: [Axle::new(&p.front, ts, pair(wheel_speed, 0)), Axle::new(&p.rear, ts, pair(wheel_speed, 1))],
             energy: 0.0,
             battery: Battery::new(&p.battery),
+            losses: [
+                (p.front.loss_map.clone(), p.front.motor.clone()),
+                (p.rear.loss_map.clone(), p.rear.motor.clone()),
+            ],
+            lossy: !(p.front.loss_map.is_empty() && p.rear.loss_map.is_empty()),
         }
     }
 
@@ -134,14 +166,21 @@ impl Powertrain {
         p_discharge: f64,
         p_charge: f64,
     ) {
+        if self.lossy {
+            self.losses[0].1 = p.front.motor.clone();
+            self.losses[1].1 = p.rear.motor.clone();
+        }
         // Requested power per unit: what the motor would deliver of its request on its own
         // limits, so a share of the battery limit that a motor could not use is not lost.
         let mut p_req = [0.0; MAX_UNITS];
         let mut n = 0;
         for (a, axle) in self.axles.iter().enumerate() {
+            let (map, scale) = &self.losses[a];
             for (k, unit) in axle.units().iter().enumerate() {
                 let t_req = transmission::input_torque(unit.physics.ratio, axle.unit_request(k, pair(req, a)));
-                p_req[n] = motor::apply(t_req, unit.speed(), own[n]) * unit.speed();
+                let t = motor::apply(t_req, unit.speed(), own[n]);
+                // the battery's side: with the motor's and inverter's loss
+                p_req[n] = t * unit.speed() + if self.lossy { map.loss_w(scale, t, unit.speed()) } else { 0.0 };
                 n += 1;
             }
         }
@@ -151,13 +190,19 @@ impl Powertrain {
             let ap = axle_params(p, a);
             let reqs: [f64; 2] = [axle.unit_request(0, pair(req, a)), axle.unit_request(1, pair(req, a))];
             let slots = [slot(axle, a, 0), slot(axle, a, 1)];
+            let (map, scale) = &self.losses[a];
             for (k, unit) in axle.units_mut().iter_mut().enumerate() {
                 let m = &derated(&ap.motor, derate[slots[k]]);
                 let t_req = transmission::input_torque(unit.physics.ratio, reqs[k]);
                 let w = unit.speed();
+                let (pm, pg) = if map.is_empty() {
+                    (lim.motoring[u], lim.generating[u])
+                } else {
+                    mechanical_shares(map, scale, w, lim.motoring[u], lim.generating[u])
+                };
                 // the battery's share only matters when it is below the motor's own power
-                let lims = if lim.motoring[u] < m.p_max || lim.generating[u] < m.p_max {
-                    motor::limits(m, w, m.p_max.min(lim.motoring[u]), m.p_max.min(lim.generating[u]))
+                let lims = if pm < m.p_max || pg < m.p_max {
+                    motor::limits(m, w, m.p_max.min(pm), m.p_max.min(pg))
                 } else {
                     own[u]
                 };
@@ -193,15 +238,31 @@ impl Powertrain {
         self.axle_availability_from(&self.own_limits(p, derate), axle)
     }
 
-    /// Electrical power of all motors (lossless: T_EM · ω_m), W.
+    /// Electrical power of all motors, W: T_EM · ω_m plus each motor's and inverter's loss
+    /// (0 without a loss map, as in the report).
     pub fn battery_power(&self) -> f64 {
-        self.axles.iter().flat_map(|a| a.units()).map(|u| u.torque() * u.speed()).sum()
+        if !self.lossy {
+            return self.axles.iter().flat_map(|a| a.units()).map(|u| u.torque() * u.speed()).sum();
+        }
+        let mut p = 0.0;
+        for (axle, (map, m)) in self.axles.iter().zip(&self.losses) {
+            for u in axle.units() {
+                p += u.torque() * u.speed();
+                if !map.is_empty() {
+                    p += map.loss_w(m, u.torque(), u.speed());
+                }
+            }
+        }
+        p
     }
 
     /// Writes every powertrain output for the current state and wheel speeds.
     pub fn outputs(&self, wheel_speed: &[f64; 4], out: &mut Outputs) {
         out.motor_torque = [0.0; 6];
         out.motor_speed = [0.0; 6];
+        if self.lossy {
+            out.motor_power_loss = [0.0; 6];
+        }
         out.body_torque = 0.0;
         for (a, axle) in self.axles.iter().enumerate() {
             let w = pair(wheel_speed, a);
@@ -212,10 +273,15 @@ impl Powertrain {
                 let slot = slot(axle, a, k);
                 out.motor_torque[slot] = unit.torque();
                 out.motor_speed[slot] = unit.speed();
+                if self.lossy {
+                    let (map, m) = &self.losses[a];
+                    out.motor_power_loss[slot] = map.loss_w(m, unit.torque(), unit.speed());
+                }
                 out.body_torque += unit.physics.body_torque(&unit.x, axle.unit_wheel_speed(k, w));
             }
         }
         out.battery_power = self.battery_power();
+        out.power_loss = if self.lossy { out.motor_power_loss.iter().sum() } else { 0.0 };
         out.battery_energy = self.energy;
         let t = self.battery.terminal(out.battery_power);
         out.battery_soc = self.battery.soc;

@@ -1,0 +1,170 @@
+//! Motor and inverter losses (beyond the report, which models lossless motors; report section 7
+//! asks for driveline power losses): a table of the loss over torque × speed, both quadrants,
+//! normalized to the motor so that one table serves any size of the same machine type.
+//!
+//! Axes: torque as a share of `T_max_EM` in [−1, 1] (negative = generating, relative to the
+//! direction of rotation), speed as a share of `w_max_EM` in [0, 1]; values: the loss as a share
+//! of `P_max_EM`. So `P_loss(T, ω) = P_max_EM · L(T·sign(ω)/T_max_EM, |ω|/w_max_EM)`, bilinear
+//! between the nodes and held at the edges. The electrical power of the motor is then
+//! `T·ω + P_loss` in both quadrants: a motoring motor draws more than it delivers, a generating
+//! one returns less than it takes in. An empty map is lossless (the report).
+
+use super::motor::MotorParams;
+use crate::model::snapshot::{Reader, Writer};
+
+/// The most nodes per axis (bounds the memory of a map and of the FMU state).
+pub const MAX_NODES: usize = 64;
+
+/// A normalized loss table; empty = lossless.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LossMap {
+    /// torque nodes, shares of `T_max_EM`, ascending
+    torque: Vec<f64>,
+    /// speed nodes, shares of `w_max_EM`, ascending from 0
+    speed: Vec<f64>,
+    /// `loss[j * speed.len() + i]` at torque node j, speed node i, shares of `P_max_EM`
+    loss: Vec<f64>,
+}
+
+fn check_axis(name: &str, x: &[f64], lo: f64, hi: f64) -> Result<(), String> {
+    if x.len() < 2 || x.len() > MAX_NODES {
+        return Err(format!("{name} must have 2 to {MAX_NODES} nodes, has {}", x.len()));
+    }
+    if x.iter().any(|v| !v.is_finite() || *v < lo || *v > hi) {
+        return Err(format!("{name} nodes must be in [{lo}, {hi}]"));
+    }
+    if x.windows(2).any(|w| w[1] <= w[0]) {
+        return Err(format!("{name} nodes must rise strictly"));
+    }
+    Ok(())
+}
+
+/// The cell of `x` on `axis` (held at the ends) and the fraction in it.
+fn locate(axis: &[f64], x: f64) -> (usize, f64) {
+    let n = axis.len();
+    let x = x.clamp(axis[0], axis[n - 1]);
+    let i = axis.partition_point(|&a| a <= x).saturating_sub(1).min(n - 2);
+    (i, (x - axis[i]) / (axis[i + 1] - axis[i]))
+}
+
+impl LossMap {
+    /// A map from its nodes; `loss` row by row (one row per torque node). Errors name what is
+    /// wrong.
+    pub fn new(torque: Vec<f64>, speed: Vec<f64>, loss: Vec<f64>) -> Result<Self, String> {
+        check_axis("torque", &torque, -1.0, 1.0)?;
+        check_axis("speed", &speed, 0.0, 1.0)?;
+        if loss.len() != torque.len() * speed.len() {
+            return Err(format!(
+                "loss must have {} rows of {} values (one row per torque node), has {} values",
+                torque.len(),
+                speed.len(),
+                loss.len()
+            ));
+        }
+        if loss.iter().any(|v| !v.is_finite() || *v < 0.0 || *v > 1.0) {
+            return Err("loss values must be shares of P_max_EM in [0, 1]".into());
+        }
+        Ok(LossMap { torque, speed, loss })
+    }
+
+    /// Whether the map is empty (lossless).
+    pub fn is_empty(&self) -> bool {
+        self.loss.is_empty()
+    }
+
+    /// Loss [W] of motor `m` at rotor torque `t_nm` and speed `w_radps`. No allocation.
+    // not inlined: the lossless model (no map) never calls it, and inlined it slows that path
+    #[inline(never)]
+    pub fn loss_w(&self, m: &MotorParams, t_nm: f64, w_radps: f64) -> f64 {
+        if self.loss.is_empty() || !(m.t_max > 0.0 && m.w_max > 0.0) {
+            return 0.0;
+        }
+        let t = if w_radps < 0.0 { -t_nm } else { t_nm } / m.t_max;
+        let w = w_radps.abs() / m.w_max;
+        if !(t.is_finite() && w.is_finite()) {
+            return 0.0;
+        }
+        let (j, ft) = locate(&self.torque, t);
+        let (i, fw) = locate(&self.speed, w);
+        let n = self.speed.len();
+        let at = |j: usize, i: usize| self.loss[j * n + i];
+        let lo = at(j, i) + fw * (at(j, i + 1) - at(j, i));
+        let hi = at(j + 1, i) + fw * (at(j + 1, i + 1) - at(j + 1, i));
+        m.p_max * (lo + ft * (hi - lo))
+    }
+
+    /// Appends the map to an FMU state (the node counts, then the values).
+    pub fn save(&self, w: &mut Writer) {
+        w.u32(self.torque.len() as u32);
+        w.u32(self.speed.len() as u32);
+        for x in self.torque.iter().chain(&self.speed).chain(&self.loss) {
+            w.f64(*x);
+        }
+    }
+
+    /// Reads a map written by [`LossMap::save`], checked as a new one.
+    pub fn restore(r: &mut Reader) -> Result<Self, String> {
+        let (nt, ns) = (r.u32()? as usize, r.u32()? as usize);
+        if nt == 0 && ns == 0 {
+            return Ok(LossMap::default());
+        }
+        if nt > MAX_NODES || ns > MAX_NODES {
+            return Err(format!("state has a loss map of {nt} × {ns} nodes (at most {MAX_NODES})"));
+        }
+        let mut read = |n: usize| (0..n).map(|_| r.f64()).collect::<Result<Vec<f64>, String>>();
+        let (torque, speed) = (read(nt)?, read(ns)?);
+        let loss = read(nt * ns)?;
+        LossMap::new(torque, speed, loss).map_err(|e| format!("state has an invalid loss map: {e}"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn motor() -> MotorParams {
+        MotorParams { p_max: 100e3, t_max: 250.0, w_max: 1000.0, j: 0.05, tc: 0.01 }
+    }
+
+    fn map() -> LossMap {
+        // loss = 0.01 + 0.02·|t| + 0.03·w on a coarse grid: bilinear reproduces it exactly
+        let torque = vec![-1.0, 0.0, 1.0];
+        let speed = vec![0.0, 0.5, 1.0];
+        let f = |t: f64, w: f64| 0.01 + 0.02 * t.abs() + 0.03 * w;
+        let loss = torque.iter().flat_map(|t| speed.iter().map(move |w| f(*t, *w))).collect();
+        LossMap::new(torque, speed, loss).unwrap()
+    }
+
+    #[test]
+    fn the_loss_is_scaled_to_the_motor_and_interpolated() {
+        let (m, l) = (motor(), map());
+        let want = |t: f64, w: f64| 100e3 * (0.01 + 0.02 * (t / 250.0).abs() + 0.03 * w.abs() / 1000.0);
+        for (t, w) in [(125.0, 250.0), (-125.0, 750.0), (250.0, 1000.0), (0.0, 0.0)] {
+            assert!((l.loss_w(&m, t, w) - want(t, w)).abs() < 1e-6, "{t} {w}");
+        }
+        // the quadrant is relative to the rotation: motoring backwards = motoring forwards
+        assert_eq!(l.loss_w(&m, -100.0, -300.0), l.loss_w(&m, 100.0, 300.0));
+        // held at the edges
+        assert_eq!(l.loss_w(&m, 400.0, 2000.0), l.loss_w(&m, 250.0, 1000.0));
+        assert_eq!(LossMap::default().loss_w(&m, 100.0, 300.0), 0.0);
+    }
+
+    #[test]
+    fn bad_maps_are_refused_with_the_reason() {
+        let e = LossMap::new(vec![0.0, 1.0], vec![0.0, 1.0], vec![0.1; 3]).unwrap_err();
+        assert!(e.contains("2 rows of 2 values"), "{e}");
+        assert!(LossMap::new(vec![1.0, 0.0], vec![0.0, 1.0], vec![0.1; 4]).unwrap_err().contains("rise"));
+        assert!(LossMap::new(vec![0.0, 2.0], vec![0.0, 1.0], vec![0.1; 4]).unwrap_err().contains("[-1, 1]"));
+        assert!(LossMap::new(vec![0.0, 1.0], vec![0.0, 1.0], vec![-0.1; 4]).unwrap_err().contains("[0, 1]"));
+    }
+
+    #[test]
+    fn a_map_survives_the_fmu_state() {
+        let mut w = Writer::default();
+        map().save(&mut w);
+        LossMap::default().save(&mut w);
+        let mut r = Reader::new(&w.buf);
+        assert_eq!(LossMap::restore(&mut r).unwrap(), map());
+        assert_eq!(LossMap::restore(&mut r).unwrap(), LossMap::default());
+    }
+}
