@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 FMU := target/fmu/EvPropulsion.fmu
 
-.PHONY: all setup sysdeps venv fmu demo test test-rust test-py memcheck maps docs clippy fmt clean bench
+.PHONY: all setup sysdeps venv fmu demo test test-rust test-py memcheck maps docs clippy fmt clean bench bench-cosim
 
 all: fmu
 
@@ -91,6 +91,12 @@ maps: venv fmu
 bench: venv fmu
 	$(PY) bench/fmpy_bench.py $(FMU) out/bench_fmpy.md
 	cargo run -q --release -p bench -- --fmu $(FMU) --out out/bench.md --fmpy out/bench_fmpy.md $(BENCH_ARGS)
+
+# Closed-loop throughput (fmpy + FMU + CommonRoad chassis) on one core: every run of the section-5
+# suite and of the closed-loop yaw cases, full length, one after the other in one process pinned to
+# one CPU; simulated seconds per wall and per CPU second in out/bench_cosim.md.
+bench-cosim: venv fmu
+	$(PY) -m cosim.throughput --out out/bench_cosim.md
 
 clippy:
 	cargo clippy --workspace --all-targets -- -D warnings
