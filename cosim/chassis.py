@@ -41,6 +41,13 @@ What this wrapper adds to the third-party model, and why:
   -4200/u s^-1 for parameter set 2 at mu = 1. `substeps="auto"` (default) takes, per exchange
   step, the smallest count that keeps |lambda| h_sub <= 2 (RK4 is stable to 2.78), at least 1:
   10 at 0.5 m/s, 1 above about 2 m/s. An integer fixes the count.
+- **Speed.** The substeps of one exchange step run in one call of `_substeps` compiled by numba
+  (`compiled_function`): `mb_rhs`, `_tyre` and `_rk4` are compiled into it as they are written
+  here (numba's `register_jitable`: the Python functions stay what they are, the compiled ones
+  come from the same source), without fast-math, so the compiled chassis reproduces the Python
+  one bit for bit (tests_py/test_maneuvers.py checks both against each other and the compiled
+  `mb_rhs` against the original too). The parameters are a named tuple of floats (`_P`), which
+  both take. Without numba, or with `Chassis(compiled=False)`, the Python functions run.
 - **Spin-out.** The model divides by a wheel's ground speed; when one reaches 0 (the car spins or
   rolls backwards) it would fail with ZeroDivisionError. The wrapper raises `SpinOut` instead,
   naming the wheel and the time; the state stays readable (`Chassis.state`).
@@ -53,6 +60,7 @@ co-simulation FMU (pythonfmu) as it is: `Chassis(...)`, then per step
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass, field
 
 WHEELS = ("FL", "FR", "RL", "RR")
@@ -153,25 +161,28 @@ def fmu_vehicle_params(p, steering_ratio):
 # ----------------------------------------------------------------------------------------- the model
 
 
-class _P:
-    """The parameter set unpacked into plain floats (attribute access on the dataclasses is the
-    slow part of calling the original)."""
+_PARAMETERS = (
+    "m m_s m_uf m_ur a b I_Phi_s I_y_s I_z I_xz_s K_sf K_sdf K_sr K_sdr T_f T_r K_ras K_tsf "
+    "K_tsr K_rad K_zt h_raf h_rar h_s I_uf I_ur I_y_w K_lt R_w D_f D_r E_f E_r T_sb"
+).split()
+_TIRE_PARAMETERS = (
+    "p_cx1 p_dx1 p_dx3 p_ex1 p_kx1 p_hx1 p_vx1 r_bx1 r_bx2 r_cx1 r_ex1 r_hx1 p_cy1 p_dy1 p_dy3 "
+    "p_ey1 p_ky1 p_hy1 p_hy3 p_vy1 p_vy3 r_by1 r_by2 r_by3 r_cy1 r_ey1 r_hy1 r_vy1 r_vy3 r_vy4 "
+    "r_vy5 r_vy6"
+).split()
+_Params = namedtuple("_Params", [*_PARAMETERS, *_TIRE_PARAMETERS, "steer_min", "steer_max"])
 
-    def __init__(self, p):
-        for k in (
-            "m m_s m_uf m_ur a b I_Phi_s I_y_s I_z I_xz_s K_sf K_sdf K_sr K_sdr T_f T_r K_ras K_tsf "
-            "K_tsr K_rad K_zt h_raf h_rar h_s I_uf I_ur I_y_w K_lt R_w D_f D_r E_f E_r T_sb"
-        ).split():
-            setattr(self, k, float(getattr(p, k)))
-        t = p.tire
-        for k in (
-            "p_cx1 p_dx1 p_dx3 p_ex1 p_kx1 p_hx1 p_vx1 r_bx1 r_bx2 r_cx1 r_ex1 r_hx1 p_cy1 p_dy1 p_dy3 "
-            "p_ey1 p_ky1 p_hy1 p_hy3 p_vy1 p_vy3 r_by1 r_by2 r_by3 r_cy1 r_ey1 r_hy1 r_vy1 r_vy3 r_vy4 "
-            "r_vy5 r_vy6"
-        ).split():
-            setattr(self, k, float(getattr(t, k)))
-        self.steer_min = float(p.steering.min)
-        self.steer_max = float(p.steering.max)
+
+def _P(p):
+    """The parameter set unpacked into plain floats (attribute access on the dataclasses is the
+    slow part of calling the original), as a named tuple: the compiled right-hand side takes it as
+    it is."""
+    return _Params(
+        *(float(getattr(p, k)) for k in _PARAMETERS),
+        *(float(getattr(p.tire, k)) for k in _TIRE_PARAMETERS),
+        float(p.steering.min),
+        float(p.steering.max),
+    )
 
 
 def _sign(x):
@@ -469,6 +480,80 @@ def mb_rhs(x, steer_rate, P, mu=(1.0, 1.0, 1.0, 1.0), T=(0.0, 0.0, 0.0, 0.0), F_
     return f
 
 
+# ----------------------------------------------------------------------------------------- integrator
+
+
+def _rk4(x, h, P, mu, T, F):
+    """One classic RK4 step of mb_rhs from the state x (any sequence of the 29 floats) over h with
+    the inputs held; returns (the new state as a list, the distance travelled along the path)."""
+    k1 = mb_rhs(x, 0.0, P, mu, T, F)
+    v1 = math.hypot(x[3], x[10])
+    x2 = [x[i] + 0.5 * h * k1[i] for i in range(29)]
+    k2 = mb_rhs(x2, 0.0, P, mu, T, F)
+    v2 = math.hypot(x2[3], x2[10])
+    x3 = [x[i] + 0.5 * h * k2[i] for i in range(29)]
+    k3 = mb_rhs(x3, 0.0, P, mu, T, F)
+    v3 = math.hypot(x3[3], x3[10])
+    x4 = [x[i] + h * k3[i] for i in range(29)]
+    k4 = mb_rhs(x4, 0.0, P, mu, T, F)
+    v4 = math.hypot(x4[3], x4[10])
+    h6 = h / 6.0
+    xn = [x[i] + h6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]) for i in range(29)]
+    for i in range(23, 27):  # negative wheel spin forbidden (as the original)
+        if xn[i] < 0.0:
+            xn[i] = 0.0
+    # distance along the path (signed by the direction of travel)
+    sgn = 1.0 if xn[3] >= 0 else -1.0
+    return xn, sgn * h6 * (v1 + 2 * v2 + 2 * v3 + v4)
+
+
+def _substeps(x, s, n, h, P, mu, T, F):
+    """n RK4 steps of h from the state x and the road coordinate s; returns (state list, s)."""
+    y = [x[i] for i in range(29)]
+    for _ in range(n):
+        y, ds = _rk4(y, h, P, mu, T, F)
+        s += ds
+    return y, s
+
+
+def _substeps_p(x, s, n, h, p, mu, T, F):
+    """_substeps with the parameters as a plain tuple (the compiled entry: numba types a plain
+    tuple of floats at each call in C, a named one in Python, a few microseconds)."""
+    return _substeps(x, s, n, h, _Params(*p), mu, T, F)
+
+
+def _mb_rhs_p(x, steer_rate, p, mu, T, F_ext):
+    """mb_rhs with the parameters as a plain tuple (the compiled right-hand side on its own, for
+    the tests)."""
+    return mb_rhs(x, steer_rate, _Params(*p), mu, T, F_ext)
+
+
+_COMPILED = {}  # name -> the compiled function, once per process (compiled_function)
+
+
+def compiled_function(name="substeps"):
+    """`_substeps_p` ("substeps") or `_mb_rhs_p` ("rhs") compiled by numba (nopython, cached on
+    disk), with `_substeps`, `_rk4`, `mb_rhs`, `_tyre` and `_sign` compiled into it as they are:
+    the same source, the same operations in the same order, no fast-math (the compiled chassis
+    gives the Python one's results bit for bit; the tests check it). None when numba is not
+    installed: the chassis then runs the Python functions. The first call in a process compiles
+    or loads the cache (`__pycache__` next to this file, or NUMBA_CACHE_DIR): seconds the first
+    time, a fraction of one after. The cache is checked against this file only, which is why
+    every function compiled into it lives here."""
+    if not _COMPILED:
+        try:
+            import numba
+            from numba.extending import register_jitable
+        except ImportError:
+            _COMPILED[None] = None
+        else:
+            for fn in (_sign, _tyre, mb_rhs, _rk4, _substeps):
+                register_jitable(fn)  # compiled where a compiled function calls it; unchanged in Python
+            _COMPILED["substeps"] = numba.njit(cache=True)(_substeps_p)
+            _COMPILED["rhs"] = numba.njit(cache=True)(_mb_rhs_p)
+    return _COMPILED.get(name)
+
+
 # ----------------------------------------------------------------------------------------- wrapper
 
 
@@ -497,7 +582,9 @@ class Chassis:
     """The CommonRoad multi-body chassis with the wrapper's additions (module doc).
 
     Chassis(parameter_set=2, road=Road(), steering_ratio=15.0, v0=0.5, substeps="auto",
-            cda=0.66, rho=1.2, c_rr=0.010)
+            cda=0.66, rho=1.2, c_rr=0.010, t0=0.0, compiled=True)
+        compiled: integrate with the numba-compiled functions (compiled_function) where numba is
+        installed; False: with the Python ones (the same results bit for bit, about ten times slower)
     step(dt, torques, steering_wheel_angle=0.0) -> ChassisState  (torques: N m, FL FR RL RR)
     fmu_inputs() -> {FMU input name: value} for the current state (Vehicle.vy: skip it for an FMU
                     without that input)
@@ -515,6 +602,7 @@ class Chassis:
         rho=1.2,
         c_rr=0.010,
         t0=0.0,
+        compiled=True,
     ):
         from vehiclemodels.init_mb import init_mb
 
@@ -530,6 +618,8 @@ class Chassis:
         self.ax = 0.0
         self.status = "ok"
         self.last_substeps = 0
+        self._substeps = (compiled and compiled_function("substeps")) or _substeps
+        self._p = tuple(self._P)
         # slip stiffness per unit load and the rest load per wheel, for the substep count
         P = self._P
         self._kx = P.p_kx1 * P.R_w**2 / P.I_y_w
@@ -574,18 +664,18 @@ class Chassis:
         delta = min(max(delta, P.steer_min), P.steer_max)
         x = self.x
         x[2] = -delta  # ISO -> CommonRoad (SAE-like)
-        T = tuple(float(v) for v in torques)
+        T = tuple(map(float, torques))
         mu = self.mu_under_wheels()
         F = self.external_force(x[3], self.road.grade_at(self.s))
         n = self._n_substeps(dt, mu)
         self.last_substeps = n
         h = dt / n
-        s = self.s
         vx0 = x[3]
         try:
-            for _ in range(n):
-                x, ds = self._rk4(x, h, mu, T, F)
-                s += ds
+            if self._substeps is _substeps:
+                x, s = _substeps(x, self.s, n, h, P, mu, T, F)
+            else:  # compiled: plain tuples of floats (typed once)
+                x, s = self._substeps(tuple(x), self.s, n, h, self._p, tuple(map(float, mu)), T, float(F))
         except _WheelStopped as e:
             self.status = (
                 f"rolled backwards (vx = {self.x[3]:.2f} m/s)"
@@ -603,28 +693,6 @@ class Chassis:
             raise SpinOut(self.t, self.status, self.state)
         self.state = self._state()
         return self.state
-
-    def _rk4(self, x, h, mu, T, F):
-        P = self._P
-        k1 = mb_rhs(x, 0.0, P, mu, T, F)
-        v1 = math.hypot(x[3], x[10])
-        x2 = [xi + 0.5 * h * ki for xi, ki in zip(x, k1, strict=True)]
-        k2 = mb_rhs(x2, 0.0, P, mu, T, F)
-        v2 = math.hypot(x2[3], x2[10])
-        x3 = [xi + 0.5 * h * ki for xi, ki in zip(x, k2, strict=True)]
-        k3 = mb_rhs(x3, 0.0, P, mu, T, F)
-        v3 = math.hypot(x3[3], x3[10])
-        x4 = [xi + h * ki for xi, ki in zip(x, k3, strict=True)]
-        k4 = mb_rhs(x4, 0.0, P, mu, T, F)
-        v4 = math.hypot(x4[3], x4[10])
-        h6 = h / 6.0
-        xn = [xi + h6 * (a + 2 * b + 2 * c + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)]
-        for i in range(23, 27):  # negative wheel spin forbidden (as the original)
-            if xn[i] < 0.0:
-                xn[i] = 0.0
-        # distance along the path (signed by the direction of travel)
-        sgn = 1.0 if xn[3] >= 0 else -1.0
-        return xn, sgn * h6 * (v1 + 2 * v2 + 2 * v3 + v4)
 
     # -- outputs ---------------------------------------------------------------------------------
 

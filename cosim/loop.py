@@ -28,7 +28,7 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from .chassis import WHEELS, Chassis, SpinOut
+from .chassis import WHEELS, Chassis, SpinOut, compiled_function
 
 # FMU outputs recorded every step (those absent from the FMU are skipped)
 FMU_OUTPUTS = (
@@ -289,6 +289,7 @@ def run_cases(paths, fmu_path, short=False, workers=None, progress=None):
     from .maneuver import load_maneuver
 
     handle = FmuHandle(fmu_path)  # extracted once, shared by the workers
+    compiled_function()  # compiled (or loaded from the cache) once, here: forked workers inherit it
     tasks = []
     for p in paths:
         for run in load_maneuver(p, short=short):

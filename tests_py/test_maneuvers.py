@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from cosim import Chassis, Road, SpinOut, load_maneuver, maneuver_files, run_cases
-from cosim.chassis import _P, mb_rhs
+from cosim.chassis import _P, _WheelStopped, compiled_function, mb_rhs
 from cosim.metrics import (
     EXPECTED_SPIN_OUT,
     allowed_slip,
@@ -63,6 +63,70 @@ def test_rhs_equals_commonroad_vehicle_dynamics_mb(p2):
         f0 = vehicle_dynamics_mb(list(x), [0.0, 0.0], p2)
         f1 = mb_rhs(x, 0.0, P)
         np.testing.assert_allclose(f1, f0, rtol=1e-9, atol=1e-9)
+
+
+def test_compiled_rhs_equals_commonroad_and_the_python_rhs(p2):
+    """The numba-compiled mb_rhs (the same source, compiled_function("rhs")): equal to the original
+    as the Python transcription is, and bit for bit equal to the Python transcription, also with
+    per-wheel friction, drive torques, an extra force and in the kinematic branch; where the
+    original divides by a wheel's zero ground speed both raise _WheelStopped for that wheel."""
+    from vehiclemodels.init_mb import init_mb
+    from vehiclemodels.vehicle_dynamics_mb import vehicle_dynamics_mb
+
+    rhs = compiled_function("rhs")
+    assert rhs is not None, "numba is not installed (tests_py/requirements.txt pins it)"
+    P = _P(p2)
+    p = tuple(P)
+    one, zero = (1.0, 1.0, 1.0, 1.0), (0.0, 0.0, 0.0, 0.0)
+    rng = random.Random(7)
+    for k in range(200):
+        vx = rng.uniform(0.5, 40) if k % 10 else rng.uniform(0.0, 0.09)  # every tenth kinematic
+        x = init_mb([0, 0, rng.uniform(-0.3, 0.3), vx, 0, rng.uniform(-0.5, 0.5), 0.05], p2)
+        x = [xi + rng.uniform(-1, 1) * 0.01 * (1 + abs(xi)) for xi in x]
+        x[3] = vx
+        for i in range(23, 27):
+            x[i] *= rng.uniform(0.8, 1.5)
+        f1 = rhs(tuple(x), 0.0, p, one, zero, 0.0)
+        if abs(vx) >= 0.1:
+            np.testing.assert_allclose(f1, vehicle_dynamics_mb(list(x), [0.0, 0.0], p2), rtol=1e-9, atol=1e-9)
+        assert f1 == mb_rhs(x, 0.0, P)
+        mu = tuple(rng.choice((0.1, 0.3, 1.0)) for _ in range(4))
+        T = tuple(rng.uniform(-500, 800) for _ in range(4))
+        F = rng.uniform(-3000, 500)
+        assert rhs(tuple(x), 0.0, p, mu, T, F) == mb_rhs(x, 0.0, P, mu, T, F)
+    x = [float(v) for v in init_mb([0, 0, 0.0, 5.0, 0, 0.0, 0.0], p2)]
+    x[3], x[5] = 0.9, 2.0  # the right wheels' ground speed vx - T / 2 * yaw rate < 0: clamped to 0
+    for f in (lambda: mb_rhs(x, 0.0, P), lambda: rhs(tuple(x), 0.0, p, one, zero, 0.0)):
+        with pytest.raises(_WheelStopped) as e:
+            f()
+        assert e.value.wheel == 1  # FR, the first of them
+
+
+def test_compiled_chassis_steps_as_the_python_one_bit_for_bit():
+    """Chassis(compiled=True) and Chassis(compiled=False) over a run through the branches that
+    matter: a low-speed start (several substeps per step), a split-mu patch, a gradient, steering,
+    brakes and a wheel spinning up on the patch; then a spin-out, reported alike."""
+    road = Road(patches=[{"s_start": 2.0, "s_end": 40.0, "track": "left", "mu": 0.1}], grades=[(10.0, 0.08)])
+    runs = []
+    for comp in (True, False):
+        c = Chassis(v0=0.5, road=road, compiled=comp)
+        states, substeps = [], set()
+        for k in range(3000):
+            T = (300.0, 200.0, 150.0, 150.0) if k < 2000 else c.brake_torques(4.0)
+            states.append(c.step(1e-3, T, math.radians(60.0) * math.sin(k / 400.0)))
+            substeps.add(c.last_substeps)
+        runs.append((states, c.x, c.s, substeps))
+    (sa, xa, s_a, na), (sb, xb, s_b, nb) = runs
+    assert max(st.slip[0] for st in sa) > 0.3 and max(na) >= 5 and 1 in na
+    assert sa == sb and xa == xb and s_a == s_b and na == nb
+    spins = []
+    for comp in (True, False):
+        c = Chassis(v0=0.5, road=Road(grades=[(0.0, 0.4)]), compiled=comp)
+        with pytest.raises(SpinOut) as e:
+            for _ in range(5000):
+                c.step(1e-3, (0.0,) * 4)
+        spins.append((e.value.t, e.value.reason, c.x))
+    assert spins[0] == spins[1]
 
 
 def _m_eff(c):
