@@ -15,6 +15,12 @@ previous step: one dt of delay.
 
 Before initialization ends the FMU gets the layout (`ParamsFile`), the chassis's vehicle
 parameters (so both describe one car), the maneuver's `[fmu]` start values and the first inputs.
+
+Speed (`python -m cosim.throughput`, `make bench-cosim`): per step the loop makes three plain
+ctypes calls of the FMU's fmi2SetReal, fmi2DoStep and fmi2GetReal on arrays allocated once (an
+error status ends the run with status "FMU error at t = ..."), reads the driver's inputs from
+arrays sampled before the loop (`on_grid`, equal to calling the profiles per step), and the
+chassis integrates in compiled code (cosim/chassis.py, "Speed").
 """
 
 from __future__ import annotations
@@ -123,6 +129,28 @@ def _set(slave, var, values):
         setter[ty](vrs, vals)
 
 
+def _raw(slave, name, argtypes):
+    """The FMI function `name` of the slave's library as a plain ctypes function (a new function
+    pointer: fmpy's own, with its argument types, stay as they are)."""
+    f = slave.dll[name]
+    f.argtypes = argtypes
+    f.restype = ctypes.c_int
+    return f
+
+
+def on_grid(profile, t):
+    """[profile(t_k) for t_k in t] as an array, equal to it element for element, without a call
+    per element: the piecewise-linear part with one np.interp over the array (the same
+    arithmetic as the scalar call) and its clamp, and the elements inside a sine's window from
+    the profile itself."""
+    v = np.interp(t, profile.t, profile.v)
+    np.clip(v, profile.lo, profile.hi, out=v)
+    for t0, t1, *_ in profile.sines:
+        for k in np.nonzero((t >= t0) & (t < t1))[0]:
+            v[k] = profile(float(t[k]))
+    return v
+
+
 def run_maneuver(man, fmu, progress=None, substeps="auto"):
     """Runs one Maneuver through the FMU (an FmuHandle) and the chassis; returns a Result.
     progress(frac) is called every 0.5 s of simulated time."""
@@ -168,41 +196,52 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
                     pass
         parameters.update({k: v for k, v in start.items() if k in parameters})
 
-        # direct ctypes calls with prebuilt arrays: fmpy's setReal/getReal build them per call
+        # the FMI functions called directly, on preallocated arrays by address: fmpy's
+        # setReal/getReal build the arrays per call, and its checked and logged wrappers cost
+        # as much again (an error status is handled here instead)
         in_names = FMU_INPUTS + [nm for nm in OPTIONAL_INPUTS if nm in var]
         has_vy = "Vehicle.vy" in in_names
         in_vr = (ctypes.c_uint * len(in_names))(*[var[nm].valueReference for nm in in_names])
         in_val = (ctypes.c_double * len(in_names))()
         out_vr = (ctypes.c_uint * len(out_names))(*[var[nm].valueReference for nm in out_names])
         out_val = (ctypes.c_double * len(out_names))()
+        out_np = np.frombuffer(out_val, dtype=np.float64)  # the same memory
         n_in, n_out = len(in_names), len(out_names)
         comp = s.component
-        set_real, get_real, do_step = s.fmi2SetReal, s.fmi2GetReal, s.fmi2DoStep
+        vp, sz = ctypes.c_void_p, ctypes.c_size_t
+        set_real = _raw(s, "fmi2SetReal", [vp, vp, sz, vp])
+        get_real = _raw(s, "fmi2GetReal", [vp, vp, sz, vp])
+        do_step = _raw(s, "fmi2DoStep", [vp, ctypes.c_double, ctypes.c_double, ctypes.c_int])
+        a_in_vr, a_in_val = ctypes.addressof(in_vr), ctypes.addressof(in_val)
+        a_out_vr, a_out_val = ctypes.addressof(out_vr), ctypes.addressof(out_val)
 
         cols = {nm: i for i, nm in enumerate(CHASSIS_COLS + out_names)}
         nc = len(CHASSIS_COLS)
         data = np.full((n + 1, len(cols)), np.nan)
         i_trq = [cols[f"PT.W{p}.Trq_Drive"] - nc for p in WHEELS]
+        # the driver's inputs at every t_k = k dt, as the maneuver's profiles give them
+        t_grid = np.arange(n + 1) * dt
+        pedals = on_grid(man.pedal, t_grid).tolist()
+        swas = on_grid(man.steering, t_grid).tolist()
+        decels = on_grid(man.brake, t_grid).tolist()
+        release = man.brake_release_below
 
         def record(k, st, pedal, swa, brake, nsub):
-            row = data[k]
-            row[0:10] = (st.vx, st.vy, st.yaw_rate, st.yaw, st.x, st.y, st.s, st.steer, st.ax, st.grade)
-            row[10:14] = st.wheel_speed
-            row[14:18] = st.slip
-            row[18:22] = st.mu
-            row[22:26] = brake
-            row[26:29] = (pedal, swa, nsub)
+            data[k, :nc] = (
+                st.vx, st.vy, st.yaw_rate, st.yaw, st.x, st.y, st.s, st.steer, st.ax, st.grade,
+                *st.wheel_speed, *st.slip, *st.mu, *brake, pedal, swa, nsub,
+            )  # fmt: skip
 
-        get_real(comp, out_vr, n_out, out_val)
-        data[0, nc:] = out_val
+        s.fmi2GetReal(comp, out_vr, n_out, out_val)  # (fmpy's: raises on an error status)
+        data[0, nc:] = out_np
         st = chassis.state
         status = "ok"
         last = 0
         brake = (0.0, 0.0, 0.0, 0.0)
         for k in range(n):
             t = k * dt
-            pedal = man.pedal(t)
-            swa = man.steering(t)
+            pedal = pedals[k]
+            swa = swas[k]
             in_val[0] = pedal
             in_val[1] = swa
             in_val[2] = st.vx
@@ -211,18 +250,21 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
             if has_vy:
                 in_val[8] = st.vy
             record(k, st, pedal, swa, brake, chassis.last_substeps)
-            if set_real(comp, in_vr, n_in, in_val) > 1 or do_step(comp, t, dt, 1) > 1:
+            if (
+                set_real(comp, a_in_vr, n_in, a_in_val) > 1
+                or do_step(comp, t, dt, 1) > 1
+                or get_real(comp, a_out_vr, n_out, a_out_val) > 1
+            ):
                 status = f"FMU error at t = {t:.3f} s"
                 break
-            get_real(comp, out_vr, n_out, out_val)
-            data[k + 1, nc:] = out_val
+            data[k + 1, nc:] = out_np
             trq = [out_val[i] for i in i_trq]
-            if any(math.isnan(v) for v in out_val):
+            if math.isnan(out_np.sum()) and np.isnan(out_np).any():  # (the sum: NaN or +-inf)
                 status = f"NaN in the FMU outputs at t = {t + dt:.3f} s"
                 last = k + 1
                 break
-            decel = man.brake(t)
-            brake = chassis.brake_torques(decel if st.vx > man.brake_release_below else 0.0)
+            decel = decels[k]
+            brake = chassis.brake_torques(decel if st.vx > release else 0.0)
             try:
                 st = chassis.step(dt, [a + b for a, b in zip(trq, brake, strict=True)], swa)
             except SpinOut as e:
@@ -237,11 +279,11 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
             if progress is not None and (k + 1) % 500 == 0:
                 progress((k + 1) / n)
         else:
-            record(n, st, man.pedal(n * dt), man.steering(n * dt), brake, chassis.last_substeps)
+            record(n, st, pedals[n], swas[n], brake, chassis.last_substeps)
         if status == "ok":
             last = n
         else:
-            record(last, st, man.pedal(last * dt), man.steering(last * dt), brake, chassis.last_substeps)
+            record(last, st, pedals[last], swas[last], brake, chassis.last_substeps)
         s.terminate()
     finally:
         s.freeInstance()

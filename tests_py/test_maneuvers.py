@@ -17,8 +17,9 @@ import random
 import numpy as np
 import pytest
 
-from cosim import Chassis, Road, SpinOut, load_maneuver, maneuver_files, run_cases
+from cosim import Chassis, FmuHandle, Road, SpinOut, load_maneuver, maneuver_files, run_cases
 from cosim.chassis import _P, _WheelStopped, compiled_function, mb_rhs
+from cosim.loop import on_grid
 from cosim.metrics import (
     EXPECTED_SPIN_OUT,
     allowed_slip,
@@ -236,6 +237,28 @@ def test_every_maneuver_file_loads():
             assert runs
             for m in runs.values():
                 assert m.duration > 0 and m.layout.endswith(".toml")
+
+
+def test_profiles_on_the_grid_equal_the_profiles_called_per_step():
+    """cosim.loop.on_grid (the driver's inputs sampled before the loop) gives, bit for bit, what
+    calling each profile at t_k = k dt gives, for every profile of every run of every file."""
+    for f in maneuver_files():
+        for short in (False, True):
+            for m in load_maneuver(f, short=short).values():
+                t = np.arange(m.n_steps + 1) * m.dt
+                for prof in (m.pedal, m.steering, m.brake):
+                    want = [prof(k * m.dt) for k in range(m.n_steps + 1)]
+                    assert on_grid(prof, t).tolist() == want, (f.stem, m.run)
+
+
+def test_throughput_benchmark_runs():
+    """`python -m cosim.throughput` measures the runs one by one (no timing asserted)."""
+    from cosim.throughput import run_group
+
+    f = [p for p in maneuver_files() if p.stem == "5211_split_awd1x1"]
+    rows = run_group(f, FmuHandle(FMU_PATH), short=True, log=lambda _: None)
+    assert [r[1] for r in rows] == ["passive", "active"]
+    assert all(r[2] == pytest.approx(4.0) and r[3] > 0 and r[4] > 0 and r[5] == "ok" for r in rows)
 
 
 # ------------------------------------------------------------------------------- the maneuvers
