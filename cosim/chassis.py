@@ -549,8 +549,13 @@ def compiled_function(name="substeps"):
         else:
             for fn in (_sign, _tyre, mb_rhs, _rk4, _substeps):
                 register_jitable(fn)  # compiled where a compiled function calls it; unchanged in Python
-            _COMPILED["substeps"] = numba.njit(cache=True)(_substeps_p)
-            _COMPILED["rhs"] = numba.njit(cache=True)(_mb_rhs_p)
+            f64, tup = numba.float64, numba.types.UniTuple
+            state, params, four = tup(f64, 29), tup(f64, len(_Params._fields)), tup(f64, 4)
+            # the argument types given: compiled (or loaded) here, not at the first call
+            _COMPILED["substeps"] = numba.njit((state, f64, numba.int64, f64, params, four, four, f64), cache=True)(
+                _substeps_p
+            )
+            _COMPILED["rhs"] = numba.njit(cache=True)(_mb_rhs_p)  # (tests only: at its first call)
     return _COMPILED.get(name)
 
 
