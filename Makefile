@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 FMU := target/fmu/EvPropulsion.fmu
 
-.PHONY: all setup sysdeps venv fmu demo test test-rust test-py memcheck maps docs clippy fmt clean bench bench-reference
+.PHONY: all setup sysdeps venv fmu demo test test-rust test-py memcheck maps docs clippy fmt clean bench bench-reference bench-cosim
 
 all: fmu
 
@@ -100,6 +100,12 @@ bench: venv fmu
 bench-reference: fmu
 	@test -n "$(REFERENCE_FMU)" || { echo "make bench-reference REFERENCE_FMU=/path/to/Feedthrough.fmu (README, \"Benchmark against the Reference FMU\")"; exit 2; }
 	cargo run -q --release -p bench -- --fmu $(FMU) --reference $(REFERENCE_FMU) --out out/bench_reference.md $(BENCH_ARGS)
+
+# Closed-loop throughput (fmpy + FMU + CommonRoad chassis) on one core: every run of the section-5
+# suite and of the closed-loop yaw cases, full length, one after the other in one process pinned to
+# one CPU; simulated seconds per wall and per CPU second in out/bench_cosim.md.
+bench-cosim: venv fmu
+	$(PY) -m cosim.throughput --out out/bench_cosim.md
 
 clippy:
 	cargo clippy --workspace --all-targets -- -D warnings
