@@ -12,6 +12,7 @@ use super::mcu::throttle_map::{DrivingMode, ThrottleMaps};
 use super::powertrain::Powertrain;
 use super::snapshot::{Reader, Snapshot, Writer};
 use super::torque::arbitration::Arbitration;
+use super::torque::brake::{blend, requests as brake_requests, BrakeInputs, BrakeVehicle};
 use super::torque::distribution::distribute;
 use super::torque::reference_speed::{reference_speeds, BodyMotion, Geometry, RefSpeedMode};
 use super::torque::slip_control::{SlipControl, SlipInputs};
@@ -147,8 +148,25 @@ impl Model {
             driven_wheel_speed_radps(inp.wheel_speed, n_motor),
             &p.availability,
         );
+        // brake pedal and driver assistance, blended with regeneration
+        let bv = BrakeVehicle {
+            mass_kg: veh.mass,
+            wheel_radius_m: veh.wheel_radius,
+            mass_f2r: veh.mass_f2r,
+            h_cog_m: veh.h_cog,
+            wheelbase_m: veh.wheelbase,
+            vx_mps: inp.vx,
+        };
+        let bi = BrakeInputs { pedal: inp.brake_pedal, adas_active: inp.adas_active, adas_accel_mps2: inp.adas_accel };
+        let (decel, adas_drive) = brake_requests(&bi, &bv, &p.brake);
+        let base = match adas_drive {
+            Some(t) => t.min(avail.avail_prop_nm),
+            None if inp.adas_active => 0.0,
+            None => avail.torque_demand_nm,
+        };
+        let blended = blend(decel, base, avail.avail_regen_nm, &out.wheel_torque, &bv, &p.brake);
         // torque management
-        let mut demand = avail.torque_demand_nm;
+        let mut demand = blended.demand_nm;
         let mut f2r = torque_split(demand, rear_prop, rear_regen, n_motor[0], n_motor[1], &p.split);
         let both = n_motor[0] > 0 && n_motor[1] > 0;
         let (af, ar) = if demand >= 0.0 { (front_prop, rear_prop) } else { (front_regen, rear_regen) };
@@ -243,6 +261,8 @@ impl Model {
         out.slip_control = sc.torque_nm;
         out.slip_report = sc.slip_report;
         out.yaw_rate_ref = yaw.yaw_rate_ref;
+        out.brake_request = blended.friction_nm;
+        out.regen_share = blended.regen_share;
         out.yaw_moment_request = yaw.moment_request;
         out.ref_speed = ref_speed;
         out.wheel_request = if inp.external_request { inp.torque_request } else { arbitrated };

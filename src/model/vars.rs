@@ -45,6 +45,7 @@ pub struct Params {
     pub arbitration: crate::model::torque::arbitration::ArbitrationParams,
     pub ref_speed: crate::model::torque::reference_speed::RefSpeedParams,
     pub yaw: crate::model::torque::yaw_control::YawControlParams,
+    pub brake: crate::model::torque::brake::BrakeParams,
 }
 
 impl Params {
@@ -103,6 +104,11 @@ pub struct Inputs {
     pub vy: f64,
     /// fault injection: capability left per motor, positions F R FL FR RL RR, 0..1
     pub derate: [f64; 6],
+    /// 0..1
+    pub brake_pedal: f64,
+    pub adas_active: bool,
+    /// m/s², + accelerate
+    pub adas_accel: f64,
 }
 
 /// Outputs to the host.
@@ -158,6 +164,10 @@ pub struct Outputs {
     pub yaw_rate_ref: f64,
     /// N m about z, + left
     pub yaw_moment_request: f64,
+    /// N m ≥ 0, friction-brake torque per wheel, FL FR RL RR
+    pub brake_request: [f64; 4],
+    /// share of the braking done by regeneration, 0..1
+    pub regen_share: f64,
 }
 
 /// The vehicle parameters in force: `VehicleParamsIn.*` when EXTERNAL_VEH_PARAMS_FLAG is set,

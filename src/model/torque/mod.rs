@@ -2,6 +2,7 @@
 //! distribution of the total demand, slip control and the arbitration between them.
 
 pub mod arbitration;
+pub mod brake;
 pub mod distribution;
 #[cfg(test)]
 pub(crate) mod quarter_car;
