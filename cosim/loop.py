@@ -48,6 +48,8 @@ FMU_OUTPUTS = (
     + [f"TM.RefSpeed.{p}" for p in WHEELS]
     + [f"TM.SlipReport.{p}" for p in WHEELS]
     + ["TV.YawRateRef", "TV.YawMomentRequest"]  # closed-loop torque vectoring (newer FMUs)
+    + [f"Brake.W{p}.Trq_Req" for p in WHEELS]  # brake blending (newer FMUs): applied to the chassis
+    + ["Brake.RegenShare", "PT.PowerLoss", "Battery.SOC"]
 )
 # chassis quantities recorded every step
 CHASSIS_COLS = (
@@ -57,6 +59,7 @@ CHASSIS_COLS = (
     + [f"mu.{p}" for p in WHEELS]
     + [f"brake.{p}" for p in WHEELS]
     + ["pedal", "swa", "substeps"]
+    + ["brake_pedal", "adas_accel", "lead_x", "lead_v", "gap"]  # the FMU's brake pedal; ACC following
 )
 FMU_INPUTS = ["Driver.GasPedal", "Driver.SteeringWheelAngle", "Vehicle.vx", "Vehicle.YawRate"] + [
     f"PT.W{p}.rotv" for p in WHEELS
@@ -184,6 +187,12 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
         start.update({k: v for k, v in chassis.fmu_inputs().items() if k in var})
         start["Driver.GasPedal"] = man.pedal(0.0)
         start["Driver.SteeringWheelAngle"] = man.steering(0.0)
+        if man.brake_pedal is not None or man.acc is not None:
+            missing = [nm for nm in ("Driver.BrakePedal", "ADAS.Active", "ADAS.AccelRequest") if nm not in var]
+            if missing:
+                raise KeyError(f"{man.case}: the FMU has no {missing} (brake pedal, ACC)")
+        if man.acc is not None:
+            start["ADAS.Active"] = True
         start.update(man.fmu)
         _set(s, var, start)
         s.exitInitializationMode()
@@ -201,6 +210,14 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
         # as much again (an error status is handled here instead)
         in_names = FMU_INPUTS + [nm for nm in OPTIONAL_INPUTS if nm in var]
         has_vy = "Vehicle.vy" in in_names
+        # the brake pedal and the ACC's request, where the maneuver has them
+        i_bp = i_acc = None
+        if man.brake_pedal is not None:
+            i_bp = len(in_names)
+            in_names.append("Driver.BrakePedal")
+        if man.acc is not None:
+            i_acc = len(in_names)
+            in_names.append("ADAS.AccelRequest")
         in_vr = (ctypes.c_uint * len(in_names))(*[var[nm].valueReference for nm in in_names])
         in_val = (ctypes.c_double * len(in_names))()
         out_vr = (ctypes.c_uint * len(out_names))(*[var[nm].valueReference for nm in out_names])
@@ -219,17 +236,27 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
         nc = len(CHASSIS_COLS)
         data = np.full((n + 1, len(cols)), np.nan)
         i_trq = [cols[f"PT.W{p}.Trq_Drive"] - nc for p in WHEELS]
+        i_fric = [cols[f"Brake.W{p}.Trq_Req"] - nc for p in WHEELS] if f"Brake.W{WHEELS[0]}.Trq_Req" in cols else None
         # the driver's inputs at every t_k = k dt, as the maneuver's profiles give them
         t_grid = np.arange(n + 1) * dt
         pedals = on_grid(man.pedal, t_grid).tolist()
         swas = on_grid(man.steering, t_grid).tolist()
         decels = on_grid(man.brake, t_grid).tolist()
         release = man.brake_release_below
+        brake_pedals = on_grid(man.brake_pedal, t_grid).tolist() if man.brake_pedal is not None else None
+        acc = man.acc
+        lead_vs = on_grid(acc["lead"], t_grid).tolist() if acc is not None else None
+        # the lead vehicle's position along the path, trapezoidal in its speed profile
+        lead_xs = None
+        if acc is not None:
+            lv = np.asarray(lead_vs)
+            lead_xs = (acc["gap0"] + np.concatenate(([0.0], np.cumsum(0.5 * (lv[1:] + lv[:-1]) * dt)))).tolist()
+        extra = [0.0, 0.0, 0.0, 0.0, 0.0]  # brake pedal, ACC request, lead x, lead v, gap (0 without ACC)
 
         def record(k, st, pedal, swa, brake, nsub):
             data[k, :nc] = (
                 st.vx, st.vy, st.yaw_rate, st.yaw, st.x, st.y, st.s, st.steer, st.ax, st.grade,
-                *st.wheel_speed, *st.slip, *st.mu, *brake, pedal, swa, nsub,
+                *st.wheel_speed, *st.slip, *st.mu, *brake, pedal, swa, nsub, *extra,
             )  # fmt: skip
 
         s.fmi2GetReal(comp, out_vr, n_out, out_val)  # (fmpy's: raises on an error status)
@@ -249,6 +276,16 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
             in_val[4], in_val[5], in_val[6], in_val[7] = st.wheel_speed
             if has_vy:
                 in_val[8] = st.vy
+            if i_bp is not None:
+                bp = brake_pedals[k] if st.vx > man.brake_pedal_release_below else 0.0
+                in_val[i_bp] = extra[0] = bp
+            if acc is not None:
+                # the harness's ACC law: speed and gap errors to an acceleration request
+                gap = lead_xs[k] - st.s
+                want = acc["standstill"] + acc["time_gap"] * st.vx
+                a = acc["k_speed"] * (lead_vs[k] - st.vx) + acc["k_gap"] * (gap - want)
+                in_val[i_acc] = extra[1] = min(max(a, acc["a_min"]), acc["a_max"])
+                extra[2], extra[3], extra[4] = lead_xs[k], lead_vs[k], gap
             record(k, st, pedal, swa, brake, chassis.last_substeps)
             if (
                 set_real(comp, a_in_vr, n_in, a_in_val) > 1
@@ -265,6 +302,12 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
                 break
             decel = decels[k]
             brake = chassis.brake_torques(decel if st.vx > release else 0.0)
+            if i_fric is not None:
+                # the FMU's friction-brake requests, fading as a wheel stops (never driving it back)
+                ws = st.wheel_speed
+                brake = tuple(
+                    b - out_val[i] * math.tanh(w / 1.0) for b, i, w in zip(brake, i_fric, ws, strict=True)
+                )
             try:
                 st = chassis.step(dt, [a + b for a, b in zip(trq, brake, strict=True)], swa)
             except SpinOut as e:

@@ -34,6 +34,18 @@ A file (every key but `title`, `layout`, `duration` and `pedal` optional):
     decel = [0.0, 5.0, 5.0]           # vx < release_below (m/s)
     release_below = 0.8
 
+    [brake_pedal]                     # the FMU's Driver.BrakePedal (0..1): blended with
+    t = [2.0, 2.3]                    # regeneration; the FMU's Brake.W<pos>.Trq_Req brake the
+    u = [0.0, 0.6]                    # chassis' wheels; released while vx < release_below (m/s:
+    release_below = 1.0               # the chassis cannot stand still on its tyres)
+
+    [acc]                             # ACC following: a lead vehicle `gap0` m ahead at speed
+    gap0 = 40.0                       # lead_v (m/s, piecewise linear in lead_t); the harness's
+    lead_t = [0.0, 10.0, 20.0]        # ACC law sets ADAS.Active and ADAS.AccelRequest =
+    lead_v = [22.0, 12.0, 12.0]       # clamp(k_speed (v_lead - v) + k_gap (gap - standstill -
+    time_gap = 1.5                    # time_gap v), a_min, a_max)
+    standstill = 5.0; k_gap = 0.25; k_speed = 0.8; a_min = -5.0; a_max = 2.0
+
     [road]                            # see chassis.Road
     mu = 1.0
     grades = [[0.0, 0.0], [10.0, 0.15]]
@@ -143,6 +155,9 @@ class Maneuver:
     brake: Profile  # m/s^2
     brake_release_below: float
     road: Road
+    brake_pedal: Profile | None = None  # Driver.BrakePedal
+    brake_pedal_release_below: float = 0.0  # m/s: the pedal is released below this speed
+    acc: dict | None = None  # ACC following (see the module docstring)
     raw: dict = field(repr=False, default_factory=dict)
 
     @property
@@ -152,7 +167,7 @@ class Maneuver:
 
 _KNOWN = {
     "title", "report", "layout", "duration", "v0", "dt", "parameter_set", "steering_ratio", "plot",
-    "fmu", "pedal", "steering", "brake", "road", "runs", "short", "notes",
+    "fmu", "pedal", "steering", "brake", "road", "runs", "short", "notes", "brake_pedal", "acc",
 }  # fmt: skip
 
 
@@ -207,5 +222,30 @@ def _build(case, run, d):
         brake=Profile(br["t"], br["decel"], lo=0.0) if br else ZERO,
         brake_release_below=float(br.get("release_below", 0.5)) if br else 0.0,
         road=Road(mu=road.get("mu", 1.0), patches=road.get("patches", []), grades=road.get("grades", [])),
+        brake_pedal=_brake_pedal(d["brake_pedal"]) if "brake_pedal" in d else None,
+        brake_pedal_release_below=float(d.get("brake_pedal", {}).get("release_below", 0.0)),
+        acc=_acc(d["acc"]) if "acc" in d else None,
         raw=d,
     )
+
+
+_ACC_DEFAULTS = {"time_gap": 1.5, "standstill": 5.0, "k_gap": 0.25, "k_speed": 0.8, "a_min": -5.0, "a_max": 2.0}
+
+
+def _brake_pedal(b):
+    unknown = set(b) - {"t", "u", "release_below"}
+    if unknown:
+        raise ValueError(f"[brake_pedal]: unknown keys {sorted(unknown)}")
+    return Profile(b["t"], b["u"], lo=0.0, hi=1.0)
+
+
+def _acc(a):
+    """The [acc] table with its defaults; the lead's speed as a Profile."""
+    unknown = set(a) - {"gap0", "lead_t", "lead_v", *_ACC_DEFAULTS}
+    if unknown:
+        raise ValueError(f"[acc]: unknown keys {sorted(unknown)}")
+    out = {**_ACC_DEFAULTS, **{k: float(v) for k, v in a.items() if k in _ACC_DEFAULTS}}
+    out["gap0"] = float(a["gap0"])
+    out["lead"] = Profile(a["lead_t"], a["lead_v"], lo=0.0)
+    return out
+

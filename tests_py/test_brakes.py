@@ -71,3 +71,73 @@ def test_the_brake_pedal_overrides_adas_and_the_larger_deceleration_wins(slave):
     friction, drive, _ = run(slave, {"ADAS.Active": True, "ADAS.AccelRequest": -1.0, "Driver.BrakePedal": 0.5})
     want = 0.5 * DEFAULTS["Brake"]["MaxDecel"] * M * R
     assert friction[-1] - drive[-1] == pytest.approx(want, rel=0.02)
+
+
+# ------------------------------------------------------------------ on the CommonRoad chassis
+
+
+def stopping_distance(v0, decel, t_on, m, v_end=1.0, h=1e-3):
+    """Distance to v_end of a point mass m: coasting until t_on, then braked at decel, with the
+    chassis' drag 0.5 rho c_d A v^2 and rolling resistance c_rr m g."""
+    v, s, t = v0, 0.0, 0.0
+    while v > v_end:
+        resist = (0.5 * 1.2 * 0.66 * v * v + 0.010 * m * 9.81) / m
+        v -= ((decel if t >= t_on else 0.0) + resist) * h
+        s += v * h
+        t += h
+    return s
+
+
+@pytest.fixture(scope="module")
+def chassis_runs():
+    from cosim import maneuver_files, run_cases
+    from fmu_helpers import FMU_PATH
+
+    files = [f for f in maneuver_files() if f.stem.startswith(("x8_", "x9_"))]
+    return run_cases(files, FMU_PATH, short=True)
+
+
+def test_brake_to_stop_distance_energy_and_no_lock(chassis_runs):
+    """From 100 km/h, brake pedal 0.8 (8 m/s2) from 0.5 s: the distance to 1 m/s is that of a point
+    mass braked at D from 0.55 s (half the pedal ramp) with the chassis' aerodynamic drag and rolling
+    resistance (cosim/chassis.py: c_d A 0.66 m2, rho 1.2, c_rr 0.010), within 5 %; the battery
+    takes back energy, at most the kinetic energy; without regeneration (charge limit 0) the
+    friction brakes stop the car as well (within 5 % of the same distance, 0 J recovered). On mu
+    0.3 at 2.5 m/s2 no wheel locks (braking slip above -0.1) and most of it is regenerated."""
+    runs = {run: r for (case, run), r in chassis_runs.items() if case.startswith("x8_")}
+    v0 = 27.778
+    m = DEFAULTS["VehicleParams"]["Mass"]
+    for name, decel, t_on in (("dry", 8.0, 0.55), ("dry_no_regen", 8.0, 0.55), ("low_mu", 2.5, 0.55)):
+        r = runs[name]
+        assert r.status == "ok", (name, r.status)
+        vx = r["vx"]
+        k = int(np.argmax(vx < 1.0))
+        assert k > 0, f"{name}: never below 1 m/s"
+        want = stopping_distance(v0, decel, t_on, m)
+        assert r["s"][k] == pytest.approx(want, rel=0.05), name
+        recovered = -r["Battery.Energy"][k]
+        kinetic = 0.5 * m * v0**2
+        if name == "dry_no_regen":
+            assert abs(recovered) < 1.0
+        else:
+            assert 0.2 * kinetic < recovered < kinetic, (name, recovered / kinetic)
+        slip = min(r[f"slip.{p}"][:k].min() for p in WHEELS)
+        assert slip > -0.1, (name, slip)
+    assert np.nanmax(runs["low_mu"]["Brake.RegenShare"]) > 0.9
+
+
+def test_acc_following_keeps_its_gap_and_splits_regeneration_and_friction(chassis_runs):
+    """The lead slows from 90 to 54 km/h and speeds up to 80 km/h: the follower never comes closer
+    than its standstill distance plus half the time gap, ends at the lead's speed at the wanted gap
+    (5 m + 1.5 s v, within 2 m); regeneration does the braking when the battery takes 75 kW (friction
+    below 200 N m), the friction brakes join when it takes 10 kW."""
+    runs = {run: r for (case, run), r in chassis_runs.items() if case.startswith("x9_")}
+    fr = {}
+    for name, r in runs.items():
+        assert r.status == "ok", (name, r.status)
+        gap, vx = r["gap"][:-1], r["vx"][:-1]
+        assert np.all(gap > 5.0 + 0.75 * vx), (name, float((gap - 5.0 - 0.75 * vx).min()))
+        assert vx[-1] == pytest.approx(r["lead_v"][-2], abs=0.5)
+        assert gap[-1] == pytest.approx(5.0 + 1.5 * vx[-1], abs=2.0)
+        fr[name] = float(sum(r[f"Brake.W{p}.Trq_Req"] for p in WHEELS).max())
+    assert fr["regen"] < 200.0 < fr["charge_limited"], fr

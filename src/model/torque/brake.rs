@@ -113,8 +113,9 @@ pub fn blend(
     let fade = if p.regen_fade_speed_mps > 0.0 { (v.vx_mps.abs() / p.regen_fade_speed_mps).min(1.0) } else { 1.0 };
     let regen_cap = (-avail_regen_nm).max(0.0) * fade;
     let regen = braking.min(regen_cap);
-    // friction from what the wheels deliver, so the total has no dip
-    let delivered = (-delivered_nm.iter().sum::<f64>()).clamp(0.0, braking);
+    // friction from what the wheels deliver, so the total has no dip; a negative delivery (the
+    // rotors' inertia pushing the wheels as they slow down without regeneration) is made up too
+    let delivered = (-delivered_nm.iter().sum::<f64>()).min(braking);
     let friction = braking - delivered;
     let d = braking / mass_torque.max(1e-9);
     let front = match p.distribution {
@@ -125,7 +126,12 @@ pub fn blend(
     .clamp(0.0, 1.0);
     let f = 0.5 * friction * front;
     let r = 0.5 * friction * (1.0 - front);
-    Blend { demand_nm: -regen, braking_nm: braking, friction_nm: [f, f, r, r], regen_share: delivered / braking }
+    Blend {
+        demand_nm: -regen,
+        braking_nm: braking,
+        friction_nm: [f, f, r, r],
+        regen_share: delivered.max(0.0) / braking,
+    }
 }
 
 #[cfg(test)]
