@@ -24,25 +24,16 @@ matplotlib.use("Agg")  # before pyplot: no display needed
 import matplotlib.pyplot as plt
 
 from . import WHEELS, load_maneuver, maneuver_files, run_cases
-from .chassis import load_parameters
 from .metrics import (
     EXPECTED_SPIN_OUT,
-    band_excess,
-    low_mu_wheels,
-    max_sideslip,
+    KMH,
+    figures,
     moment_torque_difference,
-    settling,
-    sine_with_dwell,
-    step_response,
     torque_difference,
-    within_mu_limit,
-    worst_episode,
     yaw_rate_reference,
-    yaw_rate_rms_error,
 )
 from .paths import FMU_PATH, ROOT
 
-KMH = 3.6
 # what the report says in numbers (section 5), by case and metric
 REPORT = {
     ("5211_split_awd1x1", "front share rises at [s]"): "~0.3 (active)",
@@ -56,12 +47,9 @@ REPORT = {
 # ------------------------------------------------------------------------------------ metrics
 
 
-def wheel_radius(r):
-    return load_parameters(r.maneuver.parameter_set).R_w
-
-
 def metrics(case, runs):
-    """[(metric, value of run A, value of run B)] for a case; runs = {name: Result}."""
+    """[(metric, value of run A, value of run B)] for a case; runs = {name: Result}. The figures of
+    one run are cosim.metrics.FIGURES (the ones `make campaign` writes per run)."""
     names = list(runs)
     rows = []
 
@@ -96,120 +84,40 @@ def metrics(case, runs):
         both(label, f, fmt)
         more(label, f, fmt)
 
-    def settle(r):
-        s, o = worst_episode(settling(r))
-        return f"{s:.3f} / {o:.3f}"
-
-    def engaged(r, after=0.0):
-        k = r.t > after
-        return 100 * max(np.mean(r[f"TM.SlipControl.{p}"][k] != -1.0) for p in WHEELS)
+    def formatted(fig):
+        """fig's value of a run as the demo prints it: fig.fmt applied to fig.fn(r)."""
+        return lambda r: fig.format(fig.fn(r))
 
     kind = runs[names[0]].maneuver.plot
+    figs = {f.keys()[0]: f for f in figures(kind)}
     if kind.startswith("yaw"):
-        yaw_metrics(kind, all_runs)
+        all_runs("status", lambda r: r.status, "{}")
+        for f in figures(kind):
+            all_runs(f.label, formatted(f), "{}")
         return rows
     both("status", lambda r: r.status, "{}")
-    if kind == "mcu":
-        both("v(5 s) [km/h]", lambda r: r.at("vx", 5.0) * KMH)
-        both("v max [km/h]", lambda r: r["vx"].max() * KMH)
-        both("Battery.Power max [kW]", lambda r: r["Battery.Power"].max() / 1e3)
-        both("Battery.Power min [kW]", lambda r: r["Battery.Power"].min() / 1e3)
-        both("TorqueDemand min (regen) [N m]", lambda r: r["MCU.TorqueDemand"].min(), "{:.0f}")
-    elif kind == "traction":
+    if kind == "traction":
+        demand, v = figs["demand_at_10kmh_nm"], figs["v_end_kmh"]
         for n in names:
             r = runs[n]
-            v = np.maximum.accumulate(r["vx"] * KMH)
-            d = np.interp(10.0, v, r["MCU.TorqueDemand"]) if v.max() >= 10.0 else float("nan")
-            rows.append((f"{n}: demand at 10 km/h [N m]; v(end) [km/h]", f"{d:.0f}", f"{r['vx'][-1] * KMH:.1f}"))
-    elif kind == "split":
-        both("F2R.Front at peak demand", lambda r: r["TM.F2R.Front"][np.argmax(r["MCU.TorqueDemand"])], "{:.3f}")
-        both(
-            "front share rises at [s]",
-            lambda r: r.t[np.argmax((r["TM.F2R.Front"] > 1e-3) & (r["MCU.TorqueDemand"] > 1))],
-            "{:.3f}",
-        )
-        both("peak demand [N m]", lambda r: r["MCU.TorqueDemand"].max(), "{:.0f}")
-        both("v(end) [km/h]", lambda r: r["vx"][-1] * KMH)
-        both("slip settles [s] / overshoot (worst engagement)", settle, "{}")
-    elif kind == "tv":
-        both("L2R.Front at end", lambda r: r["TM.L2R.Front"][-1], "{:.3f}")
-        both("yaw rate at end [deg/s]", lambda r: np.degrees(r["yaw_rate"][-1]), "{:.2f}")
-        both(
-            "outer - inner torque, front, at end [N m]",
-            lambda r: r["PT.WFR.Trq_Drive"][-1] - r["PT.WFL.Trq_Drive"][-1],
-            "{:.1f}",
-        )
-        both("peak slip [-]", lambda r: max(r[f"TM.Slip.{p}"].max() for p in WHEELS), "{:.3f}")
-        both("v(end) [km/h]", lambda r: r["vx"][-1] * KMH)
+            rows.append((f"{n}: {demand.label}; {v.label}", demand.format(demand.fn(r)), v.format(v.fn(r))))
     elif kind == "turn":
-        t_ped = lambda r: r.t[np.argmax(r["pedal"] > 0)]  # noqa: E731
-        slip_err = lambda r: max(np.abs(r[f"TM.Slip.{p}"][1:] - r[f"slip.{p}"][:-1]).max() for p in WHEELS)  # noqa: E731
-        peak = lambda r: max(r[f"slip.{p}"].max() for p in WHEELS)  # noqa: E731
-        pair("dry: SC engaged after the pedal, worst wheel [%]", "dry", "dry_report", lambda r: engaged(r, t_ped(r)))
-        pair("dry: v(end) [km/h]", "dry", "dry_report", lambda r: r["vx"][-1] * KMH)
-        pair("dry: max |TM.Slip - chassis slip| [-]", "dry", "dry_report", slip_err, "{:.3f}")
-        pair("dry_kinematic | low_mu: SC engaged [%]", "dry_kinematic", "low_mu", lambda r: engaged(r, t_ped(r)))
-        pair("low_mu | low_mu_sc_off: peak slip [-]", "low_mu", "low_mu_sc_off", peak, "{:.3f}")
-        pair("low_mu | low_mu_sc_off: v(end) [km/h]", "low_mu", "low_mu_sc_off", lambda r: r["vx"][-1] * KMH)
-        pair("low_mu: slip settles [s] / overshoot", "low_mu", "low_mu_sc_off", settle, "{}")
-    elif kind == "regen":
-
-        def locked(r):
-            R = wheel_radius(r)
-            return ",".join(p for p in WHEELS if np.any((r[f"w.{p}"] * R < 0.05 * r["vx"]) & (r["vx"] > 3.0)))
-
-        both("peak braking slip (TM.Slip min) [-]", lambda r: min(r[f"TM.Slip.{p}"].min() for p in WHEELS), "{:.3f}")
-        both("wheels locked (below 5 % of vx)", lambda r: locked(r) or "none", "{}")
-        both("TorqueDemand min (regen) [N m]", lambda r: r["MCU.TorqueDemand"].min(), "{:.0f}")
-        both("rear share of the regen torque at 1 s [-]", lambda r: r.at("TM.F2R.Rear", 1.0), "{:.3f}")
-        both("yaw rate at end [deg/s]", lambda r: np.degrees(r["yaw_rate"][-1]), "{:.2f}")
-        both("v(end) [km/h]", lambda r: r["vx"][-1] * KMH)
-    elif kind == "slip":
-        both("peak slip, low-mu wheels", lambda r: max(r[f"TM.Slip.{p}"].max() for p in low_mu_wheels(r)), "{:.3f}")
-        if all("TM.SlipReport.FL" in r for r in runs.values()):
-            both(
-                "peak slip, report's definition (wR - v)/v",
-                lambda r: max(r[f"TM.SlipReport.{p}"].max() for p in low_mu_wheels(r)),
-                "{:.3f}",
-            )
-        both(
-            "peak wheel speed, low-mu wheels [rad/s]",
-            lambda r: max(r[f"w.{p}"][r[f"mu.{p}"] < 0.5].max() for p in low_mu_wheels(r)),
+        engaged, speed, err, peak, settle = (
+            figs[k] for k in ("sc_engaged_pct", "v_end_kmh", "slip_error_max", "peak_chassis_slip", "slip_settle_s")
         )
-        both("slip above the band 0.5 s into the patch [-]", lambda r: band_excess(r, 0.5), "{:.3f}")
-        both("slip settles [s] / overshoot (worst engagement)", settle, "{}")
-        both("v(12 s) [km/h]", lambda r: r.at("vx", 12.0) * KMH)
-        both("v(end) [km/h]", lambda r: r["vx"][-1] * KMH)
+        pair(f"dry: {engaged.label}", "dry", "dry_report", formatted(engaged), "{}")
+        pair("dry: v(end) [km/h]", "dry", "dry_report", formatted(speed), "{}")
+        pair(f"dry: {err.label}", "dry", "dry_report", formatted(err), "{}")
+        pair("dry_kinematic | low_mu: SC engaged [%]", "dry_kinematic", "low_mu", formatted(engaged), "{}")
+        pair(f"low_mu | low_mu_sc_off: {peak.label}", "low_mu", "low_mu_sc_off", formatted(peak), "{}")
+        pair("low_mu | low_mu_sc_off: v(end) [km/h]", "low_mu", "low_mu_sc_off", formatted(speed), "{}")
+        pair("low_mu: slip settles [s] / overshoot", "low_mu", "low_mu_sc_off", formatted(settle), "{}")
+    else:
+        for f in figures(kind):
+            if f.needs and not all(f.needs in r for r in runs.values()):
+                continue
+            both(f.label, formatted(f), "{}")
     return rows
-
-
-def yaw_metrics(kind, add):
-    """Rows of the closed-loop torque-vectoring cases (x3..x7), through add(label, f, fmt): TV off |
-    open loop in the two run columns, the closed-loop runs as extra rows."""
-    add("status", lambda r: r.status, "{}")
-    if kind == "yaw_ramp":
-        add("RMS yaw-rate error vs TV.YawRateRef, from 1 s into the ramp [rad/s]", yaw_rate_rms_error, "{:.4f}")
-        add("yaw rate at end [deg/s]", lambda r: np.degrees(r["yaw_rate"][-1]), "{:.2f}")
-    elif kind == "yaw_step":
-        add("yaw-rate overshoot (peak / steady - 1) [%]", lambda r: 100 * step_response(r)["overshoot"], "{:.1f}")
-        add("settling time to +/-5 % from the step [s]", lambda r: step_response(r)["settle"], "{:.3f}")
-        add("steady yaw rate [deg/s]", lambda r: np.degrees(step_response(r)["steady"]), "{:.2f}")
-    elif kind == "yaw_sdw":
-        add(
-            "first yaw-rate peak after the sign change [deg/s]",
-            lambda r: np.degrees(sine_with_dwell(r)["psi_peak"]),
-            "{:.1f}",
-        )
-        add("yaw rate at COS + 1.0 s / peak (FMVSS <= 0.35)", lambda r: sine_with_dwell(r)["ratio_1s"], "{:.3f}")
-        add("yaw rate at COS + 1.75 s / peak (FMVSS <= 0.20)", lambda r: sine_with_dwell(r)["ratio_175s"], "{:.3f}")
-        add("lateral displacement at BOS + 1.07 s [m] (>= 1.83)", lambda r: sine_with_dwell(r)["lateral_107"], "{:.2f}")
-    elif kind == "yaw_mu":
-        add("max |r| / (TV.MuMax g / vx)", lambda r: within_mu_limit(r)[0], "{:.3f}")
-        add("max |vx r| / (mu g)", lambda r: within_mu_limit(r)[1], "{:.3f}")
-        add("yaw rate at end [deg/s]", lambda r: np.degrees(r["yaw_rate"][-1]), "{:.2f}")
-    add("max |sideslip| [deg]", max_sideslip, "{:.1f}")
-    add("max |TV.YawMomentRequest| [N m]", lambda r: np.abs(r["TV.YawMomentRequest"]).max(), "{:.0f}")
-    add("v(end) [km/h]", lambda r: r["vx"][-1] * KMH, "{:.1f}")
 
 
 # ------------------------------------------------------------------------------------ plots

@@ -1,8 +1,12 @@
-"""Slip-control figures of a maneuver Result, shared by the tests and `make demo`: which wheels run
-on the low-mu patch, the allowed slip band, how far above it the slip stays, and per engagement of
-the controller how fast the slip settles into the band and how far it overshoots (limit cycle)."""
+"""Figures of a maneuver Result, shared by the tests, `make demo` and `make campaign`: which wheels
+run on the low-mu patch, the allowed slip band, how far above it the slip stays, and per engagement
+of the controller how fast the slip settles into the band and how far it overshoots (limit cycle);
+the yaw-rate figures of the torque-vectoring cases; and per maneuver kind the figures of one run
+that the demo prints and a campaign writes (FIGURES, run_metrics)."""
 
 import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -374,3 +378,276 @@ EXPECTED_SPIN_OUT = {
     ("x7_ramp_to_limit_awd2x2", "tv_off"),
     ("x7_ramp_to_limit_awd2x2", "open_loop"),
 }
+
+
+# ------------------------------------------------------------------ the figures of one run, by kind
+#
+# What `make demo` prints for a case and `make campaign` writes per run come from these tables: per
+# maneuver kind (the file's `plot`), the figures of one run. `key` is the campaign's column name,
+# `label` and `fmt` the demo's row; `fn(Result)` gives a number (a text for a few), or a tuple when
+# `key` is a tuple (one row in the demo, one column each in a campaign).
+
+KMH = 3.6
+
+
+@dataclass(frozen=True)
+class Figure:
+    key: str | tuple
+    label: str
+    fn: Callable
+    fmt: str = "{:.1f}"
+    needs: str | None = None  # an output the FMU must have (the demo leaves the row out without it)
+
+    def keys(self):
+        return self.key if isinstance(self.key, tuple) else (self.key,)
+
+    def format(self, value):
+        return self.fmt.format(*value) if isinstance(self.key, tuple) else self.fmt.format(value)
+
+
+def value_at(r, name, t):
+    """Column `name` at time t (nearest sample); NaN when the run ended before t."""
+    return float(r.at(name, t)) if t <= r.t[-1] + 0.5 * r.maneuver.dt else float("nan")
+
+
+def wheel_radius(r):
+    from .chassis import load_parameters
+
+    return load_parameters(r.maneuver.parameter_set).R_w
+
+
+def v_end(r):
+    return r["vx"][-1] * KMH
+
+
+def worst_settling(r):
+    """(longest settling time s, largest overshoot) of the run's slip-control episodes."""
+    return worst_episode(settling(r))
+
+
+def sc_engaged_pct(r, after=0.0):
+    """Share of the samples after `after` s in which slip control acts, worst wheel (%)."""
+    k = r.t > after
+    return 100 * max(np.mean(r[f"TM.SlipControl.{p}"][k] != -1.0) for p in WHEELS)
+
+
+def pedal_start(r):
+    return r.t[np.argmax(r["pedal"] > 0)]
+
+
+def demand_at_speed(r, kmh):
+    """MCU.TorqueDemand (N m) where the (running maximum of the) speed first reaches `kmh`."""
+    v = np.maximum.accumulate(r["vx"] * KMH)
+    return np.interp(kmh, v, r["MCU.TorqueDemand"]) if v.max() >= kmh else float("nan")
+
+
+def wheels_locked(r):
+    """The wheels that turn slower than 5 % of vx above 3 m/s, "none" if none."""
+    R = wheel_radius(r)
+    locked = [p for p in WHEELS if np.any((r[f"w.{p}"] * R < 0.05 * r["vx"]) & (r["vx"] > 3.0))]
+    return ",".join(locked) or "none"
+
+
+_V_END = Figure("v_end_kmh", "v(end) [km/h]", v_end)
+_SETTLE = Figure(
+    ("slip_settle_s", "slip_overshoot"),
+    "slip settles [s] / overshoot (worst engagement)",
+    worst_settling,
+    "{:.3f} / {:.3f}",
+)
+_YAW_END = Figure("yaw_rate_end_degs", "yaw rate at end [deg/s]", lambda r: np.degrees(r["yaw_rate"][-1]), "{:.2f}")
+_YAW_COMMON = [
+    Figure("max_sideslip_deg", "max |sideslip| [deg]", max_sideslip, "{:.1f}"),
+    Figure(
+        "max_yaw_moment_nm",
+        "max |TV.YawMomentRequest| [N m]",
+        lambda r: np.abs(r["TV.YawMomentRequest"]).max(),
+        "{:.0f}",
+    ),
+    Figure("v_end_kmh", "v(end) [km/h]", v_end, "{:.1f}"),
+]
+
+FIGURES = {
+    "mcu": [
+        Figure("v_5s_kmh", "v(5 s) [km/h]", lambda r: value_at(r, "vx", 5.0) * KMH),
+        Figure("v_max_kmh", "v max [km/h]", lambda r: r["vx"].max() * KMH),
+        Figure("battery_power_max_kw", "Battery.Power max [kW]", lambda r: r["Battery.Power"].max() / 1e3),
+        Figure("battery_power_min_kw", "Battery.Power min [kW]", lambda r: r["Battery.Power"].min() / 1e3),
+        Figure(
+            "torque_demand_min_nm", "TorqueDemand min (regen) [N m]", lambda r: r["MCU.TorqueDemand"].min(), "{:.0f}"
+        ),
+    ],
+    "traction": [
+        Figure("demand_at_10kmh_nm", "demand at 10 km/h [N m]", lambda r: demand_at_speed(r, 10.0), "{:.0f}"),
+        _V_END,
+    ],
+    "split": [
+        Figure(
+            "f2r_front_at_peak_demand",
+            "F2R.Front at peak demand",
+            lambda r: r["TM.F2R.Front"][np.argmax(r["MCU.TorqueDemand"])],
+            "{:.3f}",
+        ),
+        Figure(
+            "front_share_rises_s",
+            "front share rises at [s]",
+            lambda r: r.t[np.argmax((r["TM.F2R.Front"] > 1e-3) & (r["MCU.TorqueDemand"] > 1))],
+            "{:.3f}",
+        ),
+        Figure("peak_demand_nm", "peak demand [N m]", lambda r: r["MCU.TorqueDemand"].max(), "{:.0f}"),
+        _V_END,
+        _SETTLE,
+    ],
+    "tv": [
+        Figure("l2r_front_end", "L2R.Front at end", lambda r: r["TM.L2R.Front"][-1], "{:.3f}"),
+        _YAW_END,
+        Figure(
+            "outer_minus_inner_front_nm",
+            "outer - inner torque, front, at end [N m]",
+            lambda r: r["PT.WFR.Trq_Drive"][-1] - r["PT.WFL.Trq_Drive"][-1],
+            "{:.1f}",
+        ),
+        Figure("peak_slip", "peak slip [-]", lambda r: max(r[f"TM.Slip.{p}"].max() for p in WHEELS), "{:.3f}"),
+        _V_END,
+    ],
+    "turn": [  # (the demo pairs these of particular runs)
+        Figure(
+            "sc_engaged_pct",
+            "SC engaged after the pedal, worst wheel [%]",
+            lambda r: sc_engaged_pct(r, pedal_start(r)),
+        ),
+        _V_END,
+        Figure(
+            "slip_error_max",
+            "max |TM.Slip - chassis slip| [-]",
+            lambda r: max(np.abs(r[f"TM.Slip.{p}"][1:] - r[f"slip.{p}"][:-1]).max() for p in WHEELS),
+            "{:.3f}",
+        ),
+        Figure("peak_chassis_slip", "peak slip [-]", lambda r: max(r[f"slip.{p}"].max() for p in WHEELS), "{:.3f}"),
+        _SETTLE,
+    ],
+    "regen": [
+        Figure(
+            "peak_braking_slip",
+            "peak braking slip (TM.Slip min) [-]",
+            lambda r: min(r[f"TM.Slip.{p}"].min() for p in WHEELS),
+            "{:.3f}",
+        ),
+        Figure("wheels_locked", "wheels locked (below 5 % of vx)", wheels_locked, "{}"),
+        Figure(
+            "torque_demand_min_nm", "TorqueDemand min (regen) [N m]", lambda r: r["MCU.TorqueDemand"].min(), "{:.0f}"
+        ),
+        Figure(
+            "rear_share_regen_1s",
+            "rear share of the regen torque at 1 s [-]",
+            lambda r: value_at(r, "TM.F2R.Rear", 1.0),
+            "{:.3f}",
+        ),
+        _YAW_END,
+        _V_END,
+    ],
+    "slip": [
+        Figure(
+            "peak_slip_low_mu",
+            "peak slip, low-mu wheels",
+            lambda r: max(r[f"TM.Slip.{p}"].max() for p in low_mu_wheels(r)),
+            "{:.3f}",
+        ),
+        Figure(
+            "peak_slip_report",
+            "peak slip, report's definition (wR - v)/v",
+            lambda r: max(r[f"TM.SlipReport.{p}"].max() for p in low_mu_wheels(r)),
+            "{:.3f}",
+            needs="TM.SlipReport.FL",
+        ),
+        Figure(
+            "peak_wheel_speed_low_mu",
+            "peak wheel speed, low-mu wheels [rad/s]",
+            lambda r: max(r[f"w.{p}"][r[f"mu.{p}"] < 0.5].max() for p in low_mu_wheels(r)),
+        ),
+        Figure(
+            "band_excess_05s", "slip above the band 0.5 s into the patch [-]", lambda r: band_excess(r, 0.5), "{:.3f}"
+        ),
+        _SETTLE,
+        Figure("v_12s_kmh", "v(12 s) [km/h]", lambda r: value_at(r, "vx", 12.0) * KMH),
+        _V_END,
+    ],
+    "yaw_ramp": [
+        Figure(
+            "yaw_rate_rms_error",
+            "RMS yaw-rate error vs TV.YawRateRef, from 1 s into the ramp [rad/s]",
+            yaw_rate_rms_error,
+            "{:.4f}",
+        ),
+        _YAW_END,
+        *_YAW_COMMON,
+    ],
+    "yaw_step": [
+        Figure(
+            "yaw_overshoot_pct",
+            "yaw-rate overshoot (peak / steady - 1) [%]",
+            lambda r: 100 * step_response(r)["overshoot"],
+            "{:.1f}",
+        ),
+        Figure(
+            "yaw_settle_s", "settling time to +/-5 % from the step [s]", lambda r: step_response(r)["settle"], "{:.3f}"
+        ),
+        Figure(
+            "yaw_steady_degs", "steady yaw rate [deg/s]", lambda r: np.degrees(step_response(r)["steady"]), "{:.2f}"
+        ),
+        *_YAW_COMMON,
+    ],
+    "yaw_sdw": [
+        Figure(
+            "yaw_peak_degs",
+            "first yaw-rate peak after the sign change [deg/s]",
+            lambda r: np.degrees(sine_with_dwell(r)["psi_peak"]),
+            "{:.1f}",
+        ),
+        Figure(
+            "ratio_1s",
+            "yaw rate at COS + 1.0 s / peak (FMVSS <= 0.35)",
+            lambda r: sine_with_dwell(r)["ratio_1s"],
+            "{:.3f}",
+        ),
+        Figure(
+            "ratio_175s",
+            "yaw rate at COS + 1.75 s / peak (FMVSS <= 0.20)",
+            lambda r: sine_with_dwell(r)["ratio_175s"],
+            "{:.3f}",
+        ),
+        Figure(
+            "lateral_107_m",
+            "lateral displacement at BOS + 1.07 s [m] (>= 1.83)",
+            lambda r: sine_with_dwell(r)["lateral_107"],
+            "{:.2f}",
+        ),
+        *_YAW_COMMON,
+    ],
+    "yaw_mu": [
+        Figure("yaw_mu_ratio", "max |r| / (TV.MuMax g / vx)", lambda r: within_mu_limit(r)[0], "{:.3f}"),
+        Figure("ay_mu_ratio", "max |vx r| / (mu g)", lambda r: within_mu_limit(r)[1], "{:.3f}"),
+        _YAW_END,
+        *_YAW_COMMON,
+    ],
+}
+
+
+def figures(kind):
+    """The Figures of a maneuver kind (its file's `plot`); [] for a kind without any."""
+    return FIGURES.get(kind, [])
+
+
+def run_metrics(r):
+    """{key: value} of one run: its kind's figures (the numbers `make demo` prints), a float (NaN
+    where it cannot be computed, e.g. no low-mu wheel, or the run ended too early) or a text."""
+    out = {}
+    for f in figures(r.maneuver.plot):
+        try:
+            v = f.fn(r)
+            vals = tuple(v) if isinstance(f.key, tuple) else (v,)
+        except Exception:
+            vals = (float("nan"),) * len(f.keys())
+        for k, x in zip(f.keys(), vals, strict=True):
+            out[k] = x if isinstance(x, str) else float(x)
+    return out
