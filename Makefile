@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 FMU := target/fmu/EvPropulsion.fmu
 
-.PHONY: all setup sysdeps venv fmu demo test test-rust test-py memcheck maps docs clippy fmt clean bench
+.PHONY: all setup sysdeps venv fmu demo campaign test test-rust test-py memcheck maps docs clippy fmt clean bench
 
 all: fmu
 
@@ -59,6 +59,7 @@ test: setup fmu
 	cargo clippy --workspace --all-targets -- -D warnings
 	cargo test --workspace --all-targets
 	$(PY) -m pytest tests_py -q
+	$(MAKE) --no-print-directory campaign CAMPAIGN=campaigns/smoke.toml WORKERS=2
 	$(MAKE) --no-print-directory memcheck
 
 # Memory safety: valgrind on a Rust host that loads the packaged FMU (tests/host.rs),
@@ -80,6 +81,13 @@ memcheck: sysdeps venv fmu
 # The Python programs are modules of the package cosim/, run from the repository root.
 demo: venv fmu
 	$(PY) -m cosim.demo
+
+# A campaign (README, "Campaigns"): the runs of CAMPAIGN on Dask, a LocalCluster of WORKERS processes
+# (default: the CPU count) or the workers of the scheduler SCHEDULER=tcp://host:8786; writes
+# out/campaigns/<file stem>/ (results.csv, index.html).
+CAMPAIGN ?= campaigns/vehicles_mu_sc.toml
+campaign: venv fmu
+	$(PY) -m cosim.campaign $(CAMPAIGN) $(if $(WORKERS),--workers $(WORKERS)) $(if $(SCHEDULER),--scheduler $(SCHEDULER))
 
 # Throttle-map pictures (report figures 5 and 7), read from the FMU: out/maps/
 maps: venv fmu
