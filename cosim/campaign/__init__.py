@@ -219,8 +219,14 @@ def _write(out, campaign, tasks, results, studies, n_workers, scheduler, wall, r
                 lab = mine[(k, n)][0][0].labels
                 params = {a.name: lab[a.name] for a in campaign.range_axes}
                 row.update({"best trial": n, **params, obj.label: value})
-                for o in campaign.objectives:
-                    row.update({f"{o.aggregate} {o.metric}": o.evaluate([res for _, res in mine[(k, n)]])[0]})
+                runs = [res for _, res in mine[(k, n)]]
+                for c in obj.constraints:  # the worst run's value of each constrained metric
+                    worst = max if c.op == "<=" else min
+                    name = f"{worst.__name__} {c.metric}"
+                    if name != f"{obj.aggregate} {obj.metric}":
+                        row[name] = worst(res["metrics"].get(c.metric, float("nan")) for res in runs)
+                for o in campaign.objectives[1:]:
+                    row[o.label] = o.evaluate(runs)[0]
                 best.append((obj, {"point": {**fixed, **params}, "value": value, "trial": n}))
             cal_rows.append(row)
             calibration.append(row)

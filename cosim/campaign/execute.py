@@ -8,12 +8,13 @@ import contextlib
 import logging
 import math
 import os
+import shutil
 import sys
 import time
 from dataclasses import dataclass, field
 
 from .spec import RunTask, apply_point
-from .worker import FmuRef, fmu_ref, run_task
+from .worker import FmuRef, fmu_ref, one_line, run_task
 
 
 class Progress:
@@ -44,7 +45,8 @@ class Progress:
         if label:
             line += f"  {label}"
         if self.tty:
-            self.stream.write("\r" + line[:150].ljust(150))
+            cols = shutil.get_terminal_size().columns - 1
+            self.stream.write("\r" + line[:cols].ljust(cols))
         else:  # a log file: one line per tenth
             tenth = 10 * self.done // max(self.total, 1)
             if tenth == self._last_tenth:
@@ -97,7 +99,6 @@ def ship_fmu(client, fmu_path):
     """Uploads the FMU to every worker (and to workers that join later): distributed's UploadFile
     worker plugin, which Client.upload_file uses, under a name with the FMU's hash. Returns the
     FmuRef the runs carry."""
-    import shutil
     import tempfile
 
     from distributed.diagnostics.plugin import UploadFile
@@ -111,9 +112,14 @@ def ship_fmu(client, fmu_path):
 
 
 def _failed(task, e):
+    """The result of a run that Dask could not run (its worker died three times running it, or
+    the scheduler or a worker could not unpickle it: another environment)."""
+    from distributed import KilledWorker
+
+    what = "worker lost" if isinstance(e, KilledWorker) else "not run"
     return {
         "key": task.key,
-        "status": f"worker lost: {type(e).__name__}: {e}",
+        "status": one_line(f"{what}: {type(e).__name__}: {e}"),
         "metrics": {},
         "wall_time": float("nan"),
         "pid": 0,

@@ -54,8 +54,9 @@ def metric_labels():
     out = {}
     for figs in FIGURES.values():
         for f in figs:
-            for k in f.keys():
-                out.setdefault(k, f.label)
+            keys = f.keys()
+            for i, k in enumerate(keys):
+                out.setdefault(k, f.label if len(keys) == 1 else f"{f.label}: value {i + 1} of {len(keys)}")
     return out
 
 

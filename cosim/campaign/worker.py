@@ -75,6 +75,12 @@ def fmu_handle(ref):
         return h
 
 
+def one_line(text, limit=300):
+    """A status as one line of at most `limit` characters."""
+    text = " ".join(text.split())
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
 def _fmu_messages(text):
     """The FMU's error and warning messages in what fmpy printed (its default logger prints them)."""
     lines = [ln.strip() for ln in text.splitlines()]
@@ -97,6 +103,7 @@ def run_task(task, ref):
     except Exception as e:  # the run's failure is its status; the campaign goes on
         msgs = _fmu_messages(printed.getvalue())
         status = f"FMU error: {msgs[0]}" if msgs else f"error: {type(e).__name__}: {e}"
+    status = one_line(status)
     try:
         from distributed import get_worker
 
