@@ -130,10 +130,47 @@ def _wheels(ax, r, fmt, ylabel, scale=1.0):
     ax.legend(fontsize=7, ncol=4, loc="best")
 
 
+def plot_braking(kind, runs, man, path):
+    """Brake blending: per run, the speeds (and, following, the gap), and the braking split:
+    regeneration (the wheels' negative drive torque) and the friction-brake requests."""
+    fig, axes = plt.subplots(2, len(runs), figsize=(5.5 * len(runs), 6.5), squeeze=False, sharex="col")
+    for j, (n, r) in enumerate(runs.items()):
+        ax = axes[0, j]
+        ax.plot(r.t, r["vx"] * KMH, "k", lw=1.1, label="vx [km/h]")
+        if kind == "acc":
+            ax.plot(r.t[:-1], r["lead_v"][:-1] * KMH, "b--", lw=0.9, label="lead [km/h]")
+            ax2 = ax.twinx()
+            ax2.plot(r.t[:-1], r["gap"][:-1], "g", lw=0.9)
+            ax2.plot(r.t[:-1], 5.0 + 1.5 * r["vx"][:-1], "g:", lw=0.8)
+            ax2.set_ylabel("gap [m] (green; dotted: 5 m + 1.5 s v)")
+        else:
+            ax.plot(r.t, r["brake_pedal"] * 100, "r", lw=0.9, label="brake pedal [%]")
+        ax.legend(fontsize=7, loc="lower left")
+        ax.grid(alpha=0.3)
+        ax.set_title(f"{n}" + ("" if r.status == "ok" else f"  [{r.status}]"), fontsize=9)
+        ax = axes[1, j]
+        regen = -sum(r[f"PT.W{p}.Trq_Drive"] for p in WHEELS)
+        friction = sum(r[f"Brake.W{p}.Trq_Req"] for p in WHEELS)
+        ax.plot(r.t, np.maximum(regen, 0.0), "g", lw=1.0, label="regeneration (-sum of drive torques)")
+        ax.plot(r.t, friction, "r", lw=1.0, label="friction-brake requests")
+        ax.plot(r.t, np.maximum(regen, 0.0) + friction, "k--", lw=0.8, label="total")
+        ax.set_ylabel("braking torque, all wheels [N m]")
+        ax.set_xlabel("time [s]")
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"{man.report}: {man.title}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
 def plot_case(case, runs, path):
     names = list(runs)
     kind = runs[names[0]].maneuver.plot
     man = runs[names[0]].maneuver
+    if kind in ("brake", "acc"):
+        plot_braking(kind, runs, man, path)
+        return
     if kind == "traction":
         fig, ax = plt.subplots(1, 1, figsize=(9, 5.5))
         for n, r in runs.items():

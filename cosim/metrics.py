@@ -630,7 +630,49 @@ FIGURES = {
         _YAW_END,
         *_YAW_COMMON,
     ],
+    "brake": [
+        Figure("stop_time_s", "time to 1 m/s [s]", lambda r: stop_figures(r)["t"], "{:.2f}"),
+        Figure("stop_distance_m", "distance to 1 m/s [m]", lambda r: stop_figures(r)["s"], "{:.1f}"),
+        Figure(
+            "energy_recovered_kj", "energy recovered to 1 m/s [kJ]", lambda r: stop_figures(r)["recovered"] / 1e3,
+            "{:.0f}", needs="Brake.RegenShare",
+        ),
+        Figure("min_braking_slip", "lowest wheel slip while braking [-]", lambda r: stop_figures(r)["slip"], "{:.3f}"),
+        Figure("regen_share_mean", "mean Brake.RegenShare while braking", lambda r: stop_figures(r)["share"], "{:.2f}",
+               needs="Brake.RegenShare"),
+    ],
+    "acc": [
+        Figure("acc_min_gap_m", "smallest gap [m]", lambda r: float(r["gap"][:-1].min()), "{:.1f}"),
+        Figure("acc_end_gap_m", "gap at end [m] (5 m + 1.5 s v)", lambda r: float(r["gap"][-2]), "{:.1f}"),
+        Figure("acc_v_end_kmh", "v(end) [km/h] (lead at the end)", lambda r: r["vx"][-1] * KMH, "{:.1f}"),
+        Figure(
+            "acc_max_friction_nm",
+            "largest friction-brake request, all wheels [N m]",
+            lambda r: float(sum(r[f"Brake.W{p}.Trq_Req"] for p in WHEELS).max()),
+            "{:.0f}",
+            needs="Brake.RegenShare",
+        ),
+        Figure("acc_energy_kj", "Battery.Energy at end [kJ]", lambda r: r["Battery.Energy"][-1] / 1e3, "{:.0f}"),
+    ],
 }
+
+
+def stop_figures(r, v_end=1.0):
+    """A brake-to-stop run up to the first sample below v_end (m/s): its time, distance, the energy
+    the battery took back, the lowest wheel slip (braking: negative) and the mean regeneration share
+    while the brake pedal is on."""
+    vx = r["vx"]
+    below = np.nonzero(vx < v_end)[0]
+    k = int(below[0]) if below.size else len(vx) - 1
+    on = r["brake_pedal"][:k] > 0.0
+    share = float(np.mean(r["Brake.RegenShare"][:k][on])) if "Brake.RegenShare" in r and on.any() else float("nan")
+    return {
+        "t": float(r.t[k]),
+        "s": float(r["s"][k]),
+        "recovered": float(-r["Battery.Energy"][k]),
+        "slip": float(min(r[f"slip.{p}"][:k].min() for p in WHEELS)),
+        "share": share,
+    }
 
 
 def figures(kind):
