@@ -124,6 +124,16 @@ def test_brake_to_stop_distance_energy_and_no_lock(chassis_runs):
         slip = min(r[f"slip.{p}"][:k].min() for p in WHEELS)
         assert slip > -0.1, (name, slip)
     assert np.nanmax(runs["low_mu"]["Brake.RegenShare"]) > 0.9
+    # the regeneration fades out below Brake.RegenFadeSpeed and the friction brakes take over with
+    # no dip in the total (dry: within 1 % of m D R while braking below 3 m/s)
+    r = runs["dry"]
+    regen = -sum(r[f"PT.W{p}.Trq_Drive"] for p in WHEELS)
+    total = regen + sum(r[f"Brake.W{p}.Trq_Req"] for p in WHEELS)
+    want = 8.0 * float(r.parameters["VehicleParams.Mass"]) * float(r.parameters["VehicleParams.WheelRadius"])
+    fade = (r["brake_pedal"] > 0) & (r["vx"] < 3.0)
+    assert fade.sum() > 50
+    assert np.all(np.abs(total[fade] / want - 1.0) < 0.01), (total[fade] / want).min()
+    assert regen[fade][-1] < 0.6 * regen[fade][0], "regeneration fades out"
 
 
 def test_acc_following_keeps_its_gap_and_splits_regeneration_and_friction(chassis_runs):

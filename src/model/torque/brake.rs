@@ -111,8 +111,7 @@ pub fn blend(
         return Blend { demand_nm, ..Blend::default() };
     }
     let fade = if p.regen_fade_speed_mps > 0.0 { (v.vx_mps.abs() / p.regen_fade_speed_mps).min(1.0) } else { 1.0 };
-    let regen_cap = (-avail_regen_nm).max(0.0) * fade;
-    let regen = braking.min(regen_cap);
+    let regen = braking.min((-avail_regen_nm).max(0.0)) * fade;
     // friction from what the wheels deliver, so the total has no dip; a negative delivery (the
     // rotors' inertia pushing the wheels as they slow down without regeneration) is made up too
     let delivered = (-delivered_nm.iter().sum::<f64>()).min(braking);
