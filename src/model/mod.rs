@@ -6,6 +6,7 @@
 pub mod bounds {
     include!(concat!(env!("OUT_DIR"), "/bounds_generated.rs"));
 }
+pub mod interp;
 pub mod mcu;
 pub mod powertrain;
 pub mod sim;

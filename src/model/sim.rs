@@ -149,14 +149,14 @@ impl Model {
             &p.availability,
         );
         // brake pedal and driver assistance, blended with regeneration
-        let bv = BrakeVehicle {
+        let load = AxleLoad {
             mass_kg: veh.mass,
             wheel_radius_m: veh.wheel_radius,
             mass_f2r: veh.mass_f2r,
             h_cog_m: veh.h_cog,
             wheelbase_m: veh.wheelbase,
-            vx_mps: inp.vx,
         };
+        let bv = BrakeVehicle { load, vx_mps: inp.vx };
         let bi = BrakeInputs { pedal: inp.brake_pedal, adas_active: inp.adas_active, adas_accel_mps2: inp.adas_accel };
         let (decel, adas_drive) = brake_requests(&bi, &bv, &p.brake);
         let base = match adas_drive {
@@ -171,13 +171,6 @@ impl Model {
         let both = n_motor[0] > 0 && n_motor[1] > 0;
         let (af, ar) = if demand >= 0.0 { (front_prop, rear_prop) } else { (front_regen, rear_regen) };
         if both && demand < 0.0 && p.split.dynamic_split_active && p.split.regen_by_load {
-            let load = AxleLoad {
-                mass_kg: veh.mass,
-                wheel_radius_m: veh.wheel_radius,
-                mass_f2r: veh.mass_f2r,
-                h_cog_m: veh.h_cog,
-                wheelbase_m: veh.wheelbase,
-            };
             let by_load = regen_split_by_load(demand, af, ar, &load);
             f2r = deliverable(&mut demand, by_load);
         } else if both && p.split.passive_overflow && !p.split.dynamic_split_active {

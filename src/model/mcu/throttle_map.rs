@@ -53,6 +53,7 @@
 
 use super::smf::smf;
 use super::smooth::{smooth, span_points};
+use crate::model::interp::locate;
 
 /// Smallest accepted `MeshSteps` (the variable table's): the pedal axis needs the nodes {0, d, 1}.
 pub const MESH_STEPS_MIN: usize = crate::model::bounds::MESH_STEPS_MIN as usize;
@@ -284,17 +285,6 @@ fn knots(lo: f64, hi: f64, inner: &[f64]) -> Vec<f64> {
     k.sort_by(f64::total_cmp);
     k.dedup();
     k
-}
-
-/// Cell index `i` (so `axis[i] <= x <= axis[i+1]`) and fraction in [0, 1]
-/// for an `x` already clamped to the axis range.
-fn locate(axis: &[f64], x: f64, hint: usize) -> (usize, f64) {
-    let n = axis.len();
-    // the cell the search below would find: the last node ≤ x, within [0, n − 2]
-    let is_cell = |h: usize| h <= n - 2 && (h == 0 || axis[h] <= x) && (h == n - 2 || x < axis[h + 1]);
-    let i = if is_cell(hint) { hint } else { axis.partition_point(|&a| a <= x).saturating_sub(1).min(n - 2) };
-    let t = ((x - axis[i]) / (axis[i + 1] - axis[i])).clamp(0.0, 1.0);
-    (i, t)
 }
 
 /// Base s-curve: `smooth(smf(u, [bp1 bp2]), span)` at `n` samples of u ∈ [0, 1].

@@ -10,6 +10,7 @@
 //! one returns less than it takes in. An empty map is lossless (the report).
 
 use super::motor::MotorParams;
+use crate::model::interp::locate;
 use crate::model::snapshot::{Reader, Writer};
 
 /// The most nodes per axis (bounds the memory of a map and of the FMU state).
@@ -37,14 +38,6 @@ fn check_axis(name: &str, x: &[f64], lo: f64, hi: f64) -> Result<(), String> {
         return Err(format!("{name} nodes must rise strictly"));
     }
     Ok(())
-}
-
-/// The cell of `x` on `axis` (held at the ends) and the fraction in it.
-fn locate(axis: &[f64], x: f64) -> (usize, f64) {
-    let n = axis.len();
-    let x = x.clamp(axis[0], axis[n - 1]);
-    let i = axis.partition_point(|&a| a <= x).saturating_sub(1).min(n - 2);
-    (i, (x - axis[i]) / (axis[i + 1] - axis[i]))
 }
 
 impl LossMap {
@@ -84,8 +77,9 @@ impl LossMap {
         if !(t.is_finite() && w.is_finite()) {
             return 0.0;
         }
-        let (j, ft) = locate(&self.torque, t);
-        let (i, fw) = locate(&self.speed, w);
+        let at_axis = |axis: &[f64], x: f64| locate(axis, x.clamp(axis[0], axis[axis.len() - 1]), usize::MAX);
+        let (j, ft) = at_axis(&self.torque, t);
+        let (i, fw) = at_axis(&self.speed, w);
         let n = self.speed.len();
         let at = |j: usize, i: usize| self.loss[j * n + i];
         let lo = at(j, i) + fw * (at(j, i + 1) - at(j, i));

@@ -22,7 +22,7 @@
 //! dynamic axle loads at D (front share `Mass_F2R + H_CoG·D/(g·L)`), 1 = the fixed
 //! `Brake.FrontShare`; left and right equal. `Brake.RegenShare` = regeneration / total.
 
-use super::split::G;
+use super::split::{rear_load_share, AxleLoad};
 
 /// The brake parameters.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -48,14 +48,10 @@ pub struct BrakeInputs {
     pub adas_accel_mps2: f64,
 }
 
-/// The vehicle as the blending needs it.
+/// The vehicle as the blending needs it: its axle loads (the regenerative split's) and speed.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BrakeVehicle {
-    pub mass_kg: f64,
-    pub wheel_radius_m: f64,
-    pub mass_f2r: f64,
-    pub h_cog_m: f64,
-    pub wheelbase_m: f64,
+    pub load: AxleLoad,
     /// speed over ground [m/s]
     pub vx_mps: f64,
 }
@@ -83,7 +79,7 @@ pub fn requests(inp: &BrakeInputs, v: &BrakeVehicle, p: &BrakeParams) -> (f64, O
     if inp.adas_active && inp.adas_accel_mps2.is_finite() {
         let a = inp.adas_accel_mps2;
         if a >= 0.0 {
-            drive = Some(v.mass_kg * a * v.wheel_radius_m);
+            drive = Some(v.load.mass_kg * a * v.load.wheel_radius_m);
         } else {
             decel = decel.max(-a);
         }
@@ -102,7 +98,7 @@ pub fn blend(
     v: &BrakeVehicle,
     p: &BrakeParams,
 ) -> Blend {
-    let mass_torque = v.mass_kg * v.wheel_radius_m;
+    let mass_torque = v.load.mass_kg * v.load.wheel_radius_m;
     // the larger deceleration wins: the one-pedal regeneration is one
     let one_pedal = (-demand_nm).max(0.0);
     let braking = (mass_torque * decel).max(one_pedal);
@@ -116,13 +112,10 @@ pub fn blend(
     // rotors' inertia pushing the wheels as they slow down without regeneration) is made up too
     let delivered = (-delivered_nm.iter().sum::<f64>()).min(braking);
     let friction = braking - delivered;
-    let d = braking / mass_torque.max(1e-9);
     let front = match p.distribution {
-        1 => p.front_share,
-        _ if v.wheelbase_m > 0.0 => v.mass_f2r + v.h_cog_m * d / (G * v.wheelbase_m),
-        _ => v.mass_f2r,
-    }
-    .clamp(0.0, 1.0);
+        1 => p.front_share.clamp(0.0, 1.0),
+        _ => 1.0 - rear_load_share(-braking, &v.load),
+    };
     let f = 0.5 * friction * front;
     let r = 0.5 * friction * (1.0 - front);
     Blend {
@@ -138,14 +131,8 @@ mod tests {
     use super::*;
 
     fn vehicle(vx: f64) -> BrakeVehicle {
-        BrakeVehicle {
-            mass_kg: 1500.0,
-            wheel_radius_m: 0.344,
-            mass_f2r: 0.55,
-            h_cog_m: 0.55,
-            wheelbase_m: 2.6,
-            vx_mps: vx,
-        }
+        let load = AxleLoad { mass_kg: 1500.0, wheel_radius_m: 0.344, mass_f2r: 0.55, h_cog_m: 0.55, wheelbase_m: 2.6 };
+        BrakeVehicle { load, vx_mps: vx }
     }
 
     fn params() -> BrakeParams {
@@ -200,7 +187,7 @@ mod tests {
         let (v, p) = (vehicle(20.0), params());
         let b = blend(5.0, 0.0, 0.0, &[0.0; 4], &v, &p);
         let front = (b.friction_nm[0] + b.friction_nm[1]) / b.braking_nm;
-        assert!((front - (0.55 + 0.55 * 5.0 / (G * 2.6))).abs() < 1e-9, "{front}");
+        assert!((front - (0.55 + 0.55 * 5.0 / (super::super::split::G * 2.6))).abs() < 1e-9, "{front}");
         let fixed = BrakeParams { distribution: 1, front_share: 0.7, ..p };
         let b = blend(5.0, 0.0, 0.0, &[0.0; 4], &v, &fixed);
         assert!(((b.friction_nm[0] + b.friction_nm[1]) / b.braking_nm - 0.7).abs() < 1e-12);
