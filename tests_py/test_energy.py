@@ -5,10 +5,12 @@ circuit written here independently: I solves R I^2 - V_oc I + P = 0, V = V_oc - 
 SOC falls by the charge drawn. With the default (Battery.Model 0, the report's ideal battery)
 nothing of the powertrain changes."""
 
+import tomllib
+
 import numpy as np
 import pytest
 
-from fmu_helpers import DEFAULTS, WHEELS, run_steps
+from fmu_helpers import DEFAULTS, PARAMS_DIR, WHEELS, run_steps
 
 R_WHEEL = DEFAULTS["VehicleParams"]["WheelRadius"]
 BAT = DEFAULTS["Battery"]
@@ -144,3 +146,66 @@ def test_the_shipped_loss_map_is_its_stated_model():
     eff = lambda t, w: t * w / (t * w + loss_map.loss_w(t, w))  # noqa: E731
     assert eff(250.0, 400.0) == pytest.approx(0.954, abs=0.001)
     assert eff(50.0, 1000.0) == pytest.approx(0.970, abs=0.001)
+
+
+LOSSES = tomllib.loads((PARAMS_DIR / "losses.toml").read_text())
+ETA = LOSSES["PTparams"]["FrontAxle"]["Trans_efficiency"]
+DRAG = LOSSES["PTparams"]["FrontAxle"]["DragTorque"]  # N m per axle at the wheels
+
+
+def test_the_driveline_loses_eta_and_drag_and_the_wheel_still_gets_its_request(slave):
+    """params/losses.toml, 400 N m asked at each wheel held at 20 m/s: the motor control makes up
+    for the transmission, so each wheel gets its request (steady state); the part of PT.PowerLoss
+    that is not the motors' is the gear's (1/eta - 1) of the wheel power plus the drag's
+    DragTorque x wheel speed per axle, and the motors' torque is the request / (eta ratio) plus
+    the drag at the rotor."""
+    motors = [f"PT.Motor.{p}.{q}" for p in ("FL", "FR", "RL", "RR") for q in ("Trq", "PowerLoss")]
+    outs = ["PT.PowerLoss", *[f"PT.W{p}.Trq_Drive" for p in WHEELS], *motors]
+    c = {n: i for i, n in enumerate(outs)}
+    w = 20.0 / R_WHEEL
+    vals = {f"PT.W{p}.rotv": w for p in WHEELS}
+    vals.update({f"TorqueRequest.{p}": 400.0 for p in WHEELS})
+    slave.init("losses.toml", vals)
+    y = run_steps(slave, 3000, outputs=outs)[1][-1]  # the shaft's ringing has decayed to 1e-8
+    for p in WHEELS:
+        assert y[c[f"PT.W{p}.Trq_Drive"]] == pytest.approx(400.0, rel=1e-6), p
+    ratio = DEFAULTS["PTparams"]["FrontAxle"]["Trans_ratio"]
+    drag_rotor = 0.5 * DRAG / ratio  # one unit of a two-motor axle
+    for p in ("FL", "FR", "RL", "RR"):
+        assert y[c[f"PT.Motor.{p}.Trq"]] == pytest.approx(400.0 / (ETA * ratio) + drag_rotor, rel=1e-6)
+    motor_loss = sum(y[c[f"PT.Motor.{p}.PowerLoss"]] for p in ("FL", "FR", "RL", "RR"))
+    driveline = y[c["PT.PowerLoss"]] - motor_loss
+    want = 4 * 400.0 * w * (1.0 / ETA - 1.0) + 2 * DRAG * w
+    print(f"driveline loss {driveline:.1f} W (gear + drag: {want:.1f} W), motors {motor_loss:.1f} W")
+    assert driveline == pytest.approx(want, rel=1e-6)
+
+
+@pytest.mark.parametrize("layout", ["losses.toml", "awd_2x2.toml"])
+@pytest.mark.parametrize("kind", ["propulsion", "regeneration"])
+def test_the_availability_is_what_the_wheels_get_at_the_battery_limit(slave, layout, kind):
+    """At 40 m/s the battery's limits bind: full gas pedal against Battery.PowerLimitDischarge
+    (250 kW), full brake pedal (regeneration first) against Battery.PowerLimitCharge (-75 kW). The
+    availability the main control unit reports (MCU.TorqueAvailPropulsion / ...Regen) is what the
+    wheels get (within 0.5 %) while the battery is at its limit. With losses the propulsion
+    availability is less than P / w (the motors, inverters and transmissions take their part on
+    the way) and the regeneration availability more (the wheel gives the losses too)."""
+    avail_name = "MCU.TorqueAvailPropulsion" if kind == "propulsion" else "MCU.TorqueAvailRegen"
+    outs = [avail_name, "Battery.Power", *[f"PT.W{p}.Trq_Drive" for p in WHEELS]]
+    c = {n: i for i, n in enumerate(outs)}
+    w = 40.0 / R_WHEEL
+    vals = {f"PT.W{p}.rotv": w for p in WHEELS}
+    vals["Vehicle.vx"] = 40.0
+    vals.update({"Driver.GasPedal": 1.0} if kind == "propulsion" else {"Driver.BrakePedal": 1.0})
+    slave.init(layout, vals, external=None)
+    y = run_steps(slave, 2000, outputs=outs)[1][-1]
+    p_lim = 250e3 if kind == "propulsion" else -75e3
+    wheel = sum(y[c[f"PT.W{p}.Trq_Drive"]] for p in WHEELS)
+    avail = y[c[avail_name]]
+    print(f"{layout} {kind}: availability {avail:.1f} N m, wheels {wheel:.1f} N m, "
+          f"battery {y[c['Battery.Power']] / 1e3:.2f} kW, P/w {p_lim / w:.1f} N m")
+    assert y[c["Battery.Power"]] == pytest.approx(p_lim, rel=0.005)
+    assert wheel == pytest.approx(avail, rel=0.005)
+    if layout == "losses.toml":
+        assert abs(avail) < 0.97 * abs(p_lim / w) if kind == "propulsion" else abs(avail) > abs(p_lim / w) / 0.97
+    else:
+        assert avail == pytest.approx(p_lim / w, rel=1e-12)

@@ -72,7 +72,8 @@ const OUTPUTS: [&str; 21] = [
     "Battery.Energy",
 ];
 
-const LAYOUTS: [&str; 4] = ["rwd.toml", "awd_1x1.toml", "awd_2x2.toml", "trimotor_1f2r.toml"];
+/// The shipped layouts, and AWD 2×2 with every loss on (motor maps, transmissions, battery).
+const LAYOUTS: [&str; 5] = ["rwd.toml", "awd_1x1.toml", "awd_2x2.toml", "trimotor_1f2r.toml", "losses.toml"];
 const FEATURES: [&str; 3] = ["TV_active", "SC_active", "Dynamic_split_active"];
 
 /// The host's inputs at time `t` (s): pedal waves between 0.1 and 0.9 (regeneration and
@@ -441,6 +442,15 @@ fn report(runs: &[Run], header: &[String], fmpy: &str) -> String {
             if med <= 250 { "met" } else { "not met" },
             if p999 <= 5000 { "met" } else { "not met" }
         ));
+        if let Some(l) = runs.iter().find(|l| l.layout == "losses.toml" && l.h == 1e-3) {
+            let rise = l.pct(0.5) as f64 / med as f64 - 1.0;
+            s.push_str(&format!(
+                "Every loss on (losses.toml, 1 ms): median {} ns, {:+.1} % against AWD 2×2 (≤ +15 %: **{}**).\n",
+                l.pct(0.5),
+                100.0 * rise,
+                if rise <= 0.15 { "met" } else { "not met" }
+            ));
+        }
     }
     s.push('\n');
     s.push_str(fmpy);

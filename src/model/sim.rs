@@ -139,13 +139,19 @@ impl Model {
         let own = self.powertrain.own_limits(p, &inp.derate);
         let (front_prop, front_regen) = self.powertrain.axle_availability_from(&own, 0);
         let (rear_prop, rear_regen) = self.powertrain.axle_availability_from(&own, 1);
+        // the battery's limits as powers at the wheels (the limits themselves when lossless);
+        // they matter only up to the powertrain's own availability at the wheel speed
+        let w_driven = driven_wheel_speed_radps(inp.wheel_speed, n_motor);
+        let w_eff = w_driven.abs().max(p.availability.min_wheel_speed_radps);
+        let need = ((front_prop + rear_prop).max(0.0) * w_eff, -(front_regen + rear_regen).min(0.0) * w_eff);
+        let (p_dis_wheel, p_chg_wheel) = self.powertrain.wheel_power_limits(inp.p_discharge, inp.p_charge, need);
         let avail = torque_availability(
             accel,
             front_prop + rear_prop,
             front_regen + rear_regen,
-            inp.p_discharge,
-            inp.p_charge,
-            driven_wheel_speed_radps(inp.wheel_speed, n_motor),
+            p_dis_wheel,
+            p_chg_wheel,
+            w_driven,
             &p.availability,
         );
         // brake pedal and driver assistance, blended with regeneration

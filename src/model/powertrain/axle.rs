@@ -12,6 +12,10 @@ pub struct AxleParams {
     pub n_motor: i32,
     /// motor speed / wheel-side speed
     pub trans_ratio: f64,
+    /// transmission efficiency in the direction of power flow, (0, 1]; 1 = lossless (report)
+    pub trans_efficiency: f64,
+    /// driveline drag referred to the wheels, N m, the sum over both wheels; 0 = none (report)
+    pub drag_torque: f64,
     pub motor: MotorParams,
     pub shaft: ShaftParams,
     /// `PTparams.<Axle>.Motor.LossMap`: the loss table's file name ("" = lossless)

@@ -3,25 +3,31 @@
 //! and the wheel speed are constant and the unit is linear, so it is discretized exactly
 //! (zero-order hold, matrix exponential), stable and accurate for any step.
 //!
-//! State x = [T_EM, ω_m, φ, ∫T_s dt, ∫T_EM dt], input u = [T_cmd, ω_w]:
+//! State x = [T_EM, ω_m, φ, ∫T_s dt, ∫T_EM dt], input u = [T_cmd, ω_w, T_d]:
 //! ```text
 //! T_s     = k φ + b (ω_m / i − ω_w)              driveshaft, eq. 6, with transmission eq. 5
 //! dT_EM   = (T_cmd − T_EM) / Tc                  motor controller delay
-//! dω_m    = (T_EM − T_s / i) / J                 rotor, eq. 4
+//! dω_m    = (T_EM − f T_s / i + T_d) / J         rotor, eq. 4
 //! dφ      = ω_m / i − ω_w
 //! d∫T_s   = T_s,   d∫T_EM = T_EM                 impulses, for the exact momentum balance
 //! ```
+//! f = 1 and T_d = 0 in the report's lossless transmission. With driveline losses
+//! ([`super::transmission`]) f is 1/η while power flows to the wheel and η while it flows back,
+//! and T_d is minus the drag at the rotor: both are taken at the start of each segment and held
+//! over it (the flow reverses only where the shaft torque crosses 0, where the loss is 0), and
+//! each direction has its own exact discretization.
 //! A one-motor axle is one unit whose shaft is the two half-shafts in parallel (2k, 2b) and whose
 //! wheel speed is the mean of the two wheels (open differential, no dynamics, equal torques).
 
 use nalgebra::{SMatrix, SVector};
 
+use super::transmission::Driveline;
 use super::{driveshaft, motor, transmission};
 use crate::model::powertrain::axle::AxleParams;
 
 /// Number of states of a drive unit.
 pub const NX: usize = 5;
-const NU: usize = 2;
+const NU: usize = 3;
 const NA: usize = NX + NU;
 
 pub type State = SVector<f64, NX>;
@@ -42,6 +48,10 @@ pub struct Physics {
     pub k: f64,
     /// shaft damping, N m s/rad
     pub b: f64,
+    /// transmission efficiency in the direction of power flow (1 = lossless)
+    pub eta: f64,
+    /// bearing and gear drag of this unit, referred to the wheel side, N m (0 = none)
+    pub drag: f64,
 }
 
 impl Physics {
@@ -53,23 +63,42 @@ impl Physics {
             ratio: a.trans_ratio,
             k: shafts * a.shaft.stiffness,
             b: shafts * a.shaft.damping,
+            eta: a.trans_efficiency,
+            // the axle's drag is over both wheels: a one-motor axle's unit has it all
+            drag: 0.5 * shafts * a.drag_torque,
         }
     }
 
-    /// Continuous-time matrices (A, B).
+    /// The unit's transmission with its losses.
+    pub fn driveline(&self) -> Driveline {
+        Driveline { ratio: self.ratio, eta: self.eta, drag: self.drag }
+    }
+
+    /// Continuous-time matrices (A, B) with power flowing to the wheel.
     pub fn continuous(&self) -> (Phi, Gamma) {
-        let Physics { j, tc, ratio: i, k, b } = *self;
+        self.continuous_flow(Flow::ToWheel)
+    }
+
+    /// Continuous-time matrices (A, B) for power flowing in direction `flow`.
+    pub fn continuous_flow(&self, flow: Flow) -> (Phi, Gamma) {
+        let Physics { j, tc, ratio: i, k, b, eta, .. } = *self;
+        // torque the gear takes from the rotor per N m of T_s / i
+        let f = match flow {
+            Flow::ToWheel => 1.0 / eta,
+            Flow::FromWheel => eta,
+        };
         let (a_t, b_t) =
             motor::torque_response(&crate::model::powertrain::motor::MotorParams { tc, ..Default::default() });
         let mut a = Phi::zeros();
         let mut bm = Gamma::zeros();
         a[(0, 0)] = a_t;
         bm[(0, 0)] = b_t;
-        // ω_m row: (T − T_s/i)/J with T_s = kφ + b(ω_m/i − ω_w)
+        // ω_m row: (T − f T_s/i + T_d)/J with T_s = kφ + b(ω_m/i − ω_w)
         a[(1, 0)] = 1.0 / j;
-        a[(1, 1)] = -b / (i * i * j);
-        a[(1, 2)] = -k / (i * j);
-        bm[(1, 1)] = b / (i * j);
+        a[(1, 1)] = -f * b / (i * i * j);
+        a[(1, 2)] = -f * k / (i * j);
+        bm[(1, 1)] = f * b / (i * j);
+        bm[(1, 2)] = 1.0 / j;
         // φ row
         a[(2, 1)] = 1.0 / i;
         bm[(2, 1)] = -1.0;
@@ -82,9 +111,14 @@ impl Physics {
         (a, bm)
     }
 
-    /// Exact zero-order-hold discretization over `h` seconds: x⁺ = Φ x + Γ u.
+    /// Exact zero-order-hold discretization over `h` seconds, power flowing to the wheel.
     pub fn discretize(&self, h: f64) -> Discrete {
-        let (a, b) = self.continuous();
+        self.discretize_flow(h, Flow::ToWheel)
+    }
+
+    /// Exact zero-order-hold discretization over `h` seconds: x⁺ = Φ x + Γ u.
+    pub fn discretize_flow(&self, h: f64, flow: Flow) -> Discrete {
+        let (a, b) = self.continuous_flow(flow);
         let mut m = SMatrix::<f64, NA, NA>::zeros();
         m.fixed_view_mut::<NX, NX>(0, 0).copy_from(&(a * h));
         m.fixed_view_mut::<NX, NU>(0, NX).copy_from(&(b * h));
@@ -109,20 +143,44 @@ impl Physics {
         driveshaft::torque(self.k, self.b, x[2], transmission::output_speed(self.ratio, x[1]), w_w)
     }
 
+    /// J·ω' = T_EM − f T_s/i + T_d (N m) at state `x` with wheel speed `w_w`.
+    fn rotor_net_torque(&self, x: &State, t_s: f64) -> f64 {
+        let dl = self.driveline();
+        if dl.lossless() {
+            return x[0] - transmission::input_torque(self.ratio, t_s);
+        }
+        x[0] - dl.flow_factor(t_s, x[1]) * transmission::input_torque(self.ratio, t_s) - dl.rotor_drag(x[1])
+    }
+
     /// Rotor acceleration, rad/s².
     pub fn rotor_accel(&self, x: &State, w_w: f64) -> f64 {
-        (x[0] - transmission::input_torque(self.ratio, self.shaft_torque(x, w_w))) / self.j
+        self.rotor_net_torque(x, self.shaft_torque(x, w_w)) / self.j
     }
 
     /// Torque this unit exerts on the body about y: minus the torque it sends into the shaft and
     /// minus the rate of change of the rotor's angular momentum (rotor axis parallel to the wheel
-    /// axis, turning the same way as the wheels).
+    /// axis, turning the same way as the wheels). The gear's loss and the drag are internal to
+    /// the unit: they act through J·ω'.
     ///
-    /// J·ω' = T_EM − T_s/i, so this is −(T_s + T_EM − T_s/i), without the division by J.
+    /// J·ω' = T_EM − f T_s/i + T_d, so this is −(T_s + J·ω'), without the division by J.
     pub fn body_torque(&self, x: &State, w_w: f64) -> f64 {
         let t_s = self.shaft_torque(x, w_w);
-        -(t_s + (x[0] - transmission::input_torque(self.ratio, t_s)))
+        -(t_s + self.rotor_net_torque(x, t_s))
     }
+
+    /// Power lost in the transmission and to the drag (W, ≥ 0) at state `x`, wheel speed `w_w`.
+    pub fn driveline_loss(&self, x: &State, w_w: f64) -> f64 {
+        self.driveline().power_loss(self.shaft_torque(x, w_w), x[1])
+    }
+}
+
+/// Direction of the power through the transmission.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Flow {
+    /// from the rotor to the wheel (motoring, and any case where the shaft torque is 0)
+    ToWheel,
+    /// from the wheel to the rotor (regeneration, or the wheel dragging the rotor along)
+    FromWheel,
 }
 
 /// States that feed back (torque, rotor speed, twist); the impulse states only accumulate.
@@ -138,7 +196,7 @@ pub struct Discrete {
 }
 
 impl Discrete {
-    /// x⁺ = Φ x + Γ [t_cmd, w_w].
+    /// x⁺ = Φ x + Γ [t_cmd, w_w, 0]: no drag (the report's lossless transmission).
     #[inline]
     pub fn apply(&self, x: &State, t_cmd: f64, w_w: f64) -> State {
         let mut out = State::zeros();
@@ -147,6 +205,16 @@ impl Discrete {
             let g = &self.gamma[r];
             out[r] =
                 p[0] * x[0] + p[1] * x[1] + p[2] * x[2] + g[0] * t_cmd + g[1] * w_w + if r >= NC { x[r] } else { 0.0 };
+        }
+        out
+    }
+
+    /// x⁺ = Φ x + Γ [t_cmd, w_w, t_d] with `t_d` the (signed) drag input at the rotor.
+    #[inline]
+    pub fn apply_drag(&self, x: &State, t_cmd: f64, w_w: f64, t_d: f64) -> State {
+        let mut out = self.apply(x, t_cmd, w_w);
+        for r in 0..NX {
+            out[r] += self.gamma[r][2] * t_d;
         }
         out
     }
@@ -159,10 +227,10 @@ pub struct DriveUnit {
     pub x: State,
     /// torque command at the rotor held since the last control tick, N m
     pub cmd: f64,
-    /// discretization for a whole control tick
-    tick: Discrete,
+    /// discretization for a whole control tick, per [`Flow`] (both the same when lossless)
+    tick: [Discrete; 2],
     /// the last other segment length used (final partial ticks repeat from step to step)
-    other: Discrete,
+    other: [Discrete; 2],
 }
 
 impl DriveUnit {
@@ -170,21 +238,39 @@ impl DriveUnit {
     pub fn new(physics: Physics, ts: f64, w_wheel: f64) -> Self {
         let mut x = State::zeros();
         x[1] = physics.ratio * w_wheel;
-        let tick = physics.discretize(ts);
+        let tick = Self::both(&physics, ts);
         DriveUnit { physics, x, cmd: 0.0, tick, other: tick }
+    }
+
+    /// The discretizations over `h` for both directions of flow.
+    fn both(physics: &Physics, h: f64) -> [Discrete; 2] {
+        let to_wheel = physics.discretize_flow(h, Flow::ToWheel);
+        if physics.driveline().lossless() {
+            [to_wheel, to_wheel]
+        } else {
+            [to_wheel, physics.discretize_flow(h, Flow::FromWheel)]
+        }
     }
 
     /// Advances `h` seconds with the held command against wheel speed `w_w`. No allocation.
     pub fn advance(&mut self, h: f64, w_w: f64) {
-        let d = if h == self.tick.h {
+        let d = if h == self.tick[0].h {
             &self.tick
         } else {
-            if h != self.other.h {
-                self.other = self.physics.discretize(h);
+            if h != self.other[0].h {
+                self.other = Self::both(&self.physics, h);
             }
             &self.other
         };
-        self.x = d.apply(&self.x, self.cmd, w_w);
+        let dl = self.physics.driveline();
+        if dl.lossless() {
+            self.x = d[0].apply(&self.x, self.cmd, w_w);
+        } else {
+            // the direction of flow and the drag at the segment's start, held over it
+            let t_s = self.physics.shaft_torque(&self.x, w_w);
+            let k = if t_s * self.x[1] >= 0.0 { 0 } else { 1 };
+            self.x = d[k].apply_drag(&self.x, self.cmd, w_w, -dl.rotor_drag(self.x[1]));
+        }
     }
 
     /// Rotor torque (N m) and speed (rad/s).
@@ -201,12 +287,12 @@ mod tests {
     use super::*;
 
     fn unit() -> Physics {
-        Physics { j: 0.05, tc: 0.01, ratio: 9.0, k: 8000.0, b: 50.0 }
+        Physics { j: 0.05, tc: 0.01, ratio: 9.0, k: 8000.0, b: 50.0, eta: 1.0, drag: 0.0 }
     }
 
     fn f(p: &Physics, x: &State, u: (f64, f64)) -> State {
         let (a, b) = p.continuous();
-        a * x + b * SVector::<f64, 2>::new(u.0, u.1)
+        a * x + b * SVector::<f64, 3>::new(u.0, u.1, 0.0)
     }
 
     fn rk4(p: &Physics, x0: State, u: (f64, f64), h: f64, n: usize) -> State {
@@ -276,10 +362,7 @@ mod tests {
     #[test]
     fn exact_discretization_matches_fine_rk4() {
         let p = unit();
-        let mut x0 = State::zeros();
-        x0[0] = 50.0;
-        x0[1] = 300.0;
-        x0[2] = 0.005;
+        let x0 = moving_state();
         for h in [1e-4, 1e-3, 1e-2, 1e-1] {
             let exact = p.discretize(h).apply(&x0, 220.0, 31.0);
             let n = ((h / 2e-6).ceil() as usize).max(50);
@@ -329,6 +412,71 @@ mod tests {
             assert!(inst.abs() < 1e-9);
         }
         assert!(max_err < 1e-9, "momentum balance off by {max_err:e}");
+    }
+
+    /// A unit in motion: torque 50 N m, rotor 300 rad/s, shaft twisted 5 mrad.
+    fn moving_state() -> State {
+        let mut x = State::zeros();
+        x[0] = 50.0;
+        x[1] = 300.0;
+        x[2] = 0.005;
+        x
+    }
+
+    fn lossy() -> Physics {
+        Physics { eta: 0.95, drag: 3.0, ..unit() }
+    }
+
+    #[test]
+    fn lossy_discretization_matches_fine_rk4_in_both_directions_of_flow() {
+        let p = lossy();
+        let x0 = moving_state();
+        for flow in [Flow::ToWheel, Flow::FromWheel] {
+            let (a, b) = p.continuous_flow(flow);
+            let u = SVector::<f64, 3>::new(220.0, 31.0, -p.driveline().rotor_drag(x0[1]));
+            let h = 1e-3;
+            let exact = p.discretize_flow(h, flow).apply_drag(&x0, u[0], u[1], u[2]);
+            let mut x = x0;
+            let dt = h / 500.0;
+            for _ in 0..500 {
+                let f = |x: &State| a * x + b * u;
+                let k1 = f(&x);
+                let k2 = f(&(x + k1 * (dt / 2.0)));
+                let k3 = f(&(x + k2 * (dt / 2.0)));
+                let k4 = f(&(x + k3 * dt));
+                x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0);
+            }
+            for i in 0..NX {
+                let scale = x[i].abs().max(1e-3 * x.amax());
+                assert!((exact[i] - x[i]).abs() / scale < 1e-6, "{flow:?} state {i}: {} vs {}", exact[i], x[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn lossy_unit_delivers_eta_of_the_rotor_power_and_balances_momentum() {
+        // Motoring against a wheel at 50 rad/s, then regenerating. In steady state the shaft gets
+        // T_s = η·i·(T_EM − drag at the rotor) motoring and T_s = i·(T_EM − drag at the rotor)/η
+        // regenerating; the body torque stays −(T_s + J ω') throughout.
+        let p = lossy();
+        let dl = p.driveline();
+        for t_cmd in [200.0, -150.0] {
+            let mut du = DriveUnit::new(p, 1e-3, 50.0);
+            du.cmd = t_cmd;
+            for _ in 0..4000 {
+                du.advance(1e-3, 50.0);
+                let inst = p.body_torque(&du.x, 50.0) + p.shaft_torque(&du.x, 50.0) + p.j * p.rotor_accel(&du.x, 50.0);
+                assert!(inst.abs() < 1e-9);
+            }
+            let t_s = p.shaft_torque(&du.x, 50.0);
+            assert!((t_s - dl.shaft_torque_for(t_cmd, du.speed())).abs() < 1e-6, "{t_cmd}: {t_s}");
+            let want = if t_cmd > 0.0 { 0.95 * 9.0 * (t_cmd - 3.0 / 9.0) } else { 9.0 * (t_cmd - 3.0 / 9.0) / 0.95 };
+            assert!((t_s - want).abs() < 1e-6, "{t_cmd}: {t_s} vs {want}");
+            // rotor power = shaft power + the loss (steady: no stored energy changes)
+            let p_rotor = du.torque() * du.speed();
+            let p_shaft = t_s * 50.0;
+            assert!((p_rotor - p_shaft - p.driveline_loss(&du.x, 50.0)).abs() < 1e-6 * p_rotor.abs());
+        }
     }
 
     #[test]

@@ -25,6 +25,54 @@ pub struct LossMap {
     speed: Vec<f64>,
     /// `loss[j * speed.len() + i]` at torque node j, speed node i, shares of `P_max_EM`
     loss: Vec<f64>,
+    /// the cell each axis's lookup tries first
+    torque_guess: Guess,
+    speed_guess: Guess,
+    /// the largest value of `loss`
+    max_share: f64,
+}
+
+/// A speed's cell on the speed axis and whether the rotor turns backward.
+struct AtSpeed {
+    cell: usize,
+    frac: f64,
+    backward: bool,
+}
+
+/// How an axis finds the cell of a value. An evenly spaced axis (the shipped map; nodes within
+/// 1e-9 of the range of even) computes it from the position on the axis; any other takes that as
+/// a first guess, checked, and searches when it is wrong.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Guess {
+    first: f64,
+    /// 1 / mean spacing
+    inv_step: f64,
+    last_cell: usize,
+    even: bool,
+}
+
+impl Guess {
+    fn of(axis: &[f64]) -> Self {
+        let n = axis.len();
+        let (first, range) = (axis[0], axis[n - 1] - axis[0]);
+        let step = range / (n - 1) as f64;
+        let even = axis.iter().enumerate().all(|(k, x)| (x - (first + k as f64 * step)).abs() <= 1e-9 * range);
+        Guess { first, inv_step: 1.0 / step, last_cell: n - 2, even }
+    }
+
+    /// The cell of `x` (finite; clamped to the axis) and the fraction in it.
+    #[inline(always)]
+    fn locate(&self, axis: &[f64], x: f64) -> (usize, f64) {
+        if self.even {
+            let pos = ((x - self.first) * self.inv_step).clamp(0.0, (self.last_cell + 1) as f64);
+            let i = (pos as usize).min(self.last_cell);
+            return (i, pos - i as f64);
+        }
+        let x = x.clamp(axis[0], axis[axis.len() - 1]);
+        // float → usize saturates, so this is always a valid cell
+        let guess = (((x - self.first) * self.inv_step) as usize).min(self.last_cell);
+        locate(axis, x, guess)
+    }
 }
 
 fn check_axis(name: &str, x: &[f64], lo: f64, hi: f64) -> Result<(), String> {
@@ -57,7 +105,9 @@ impl LossMap {
         if loss.iter().any(|v| !v.is_finite() || *v < 0.0 || *v > 1.0) {
             return Err("loss values must be shares of P_max_EM in [0, 1]".into());
         }
-        Ok(LossMap { torque, speed, loss })
+        let (torque_guess, speed_guess) = (Guess::of(&torque), Guess::of(&speed));
+        let max_share = loss.iter().fold(0.0, |a: f64, b| a.max(*b));
+        Ok(LossMap { torque, speed, loss, torque_guess, speed_guess, max_share })
     }
 
     /// Whether the map is empty (lossless).
@@ -65,21 +115,53 @@ impl LossMap {
         self.loss.is_empty()
     }
 
+    /// The largest loss [W] the map gives motor `m` anywhere (0 when empty).
+    pub fn max_loss_w(&self, m: &MotorParams) -> f64 {
+        m.p_max * self.max_share
+    }
+
     /// Loss [W] of motor `m` at rotor torque `t_nm` and speed `w_radps`. No allocation.
     // not inlined: the lossless model (no map) never calls it, and inlined it slows that path
     #[inline(never)]
     pub fn loss_w(&self, m: &MotorParams, t_nm: f64, w_radps: f64) -> f64 {
+        match self.at_speed(m, w_radps) {
+            Some(s) => self.loss_at(m, &s, t_nm),
+            None => 0.0,
+        }
+    }
+
+    /// The losses [W] of motor `m` at two torques at one speed (one speed lookup).
+    #[inline(never)]
+    pub fn loss_pair_w(&self, m: &MotorParams, t1_nm: f64, t2_nm: f64, w_radps: f64) -> (f64, f64) {
+        match self.at_speed(m, w_radps) {
+            Some(s) => (self.loss_at(m, &s, t1_nm), self.loss_at(m, &s, t2_nm)),
+            None => (0.0, 0.0),
+        }
+    }
+
+    /// The speed's cell for motor `m` (None: no loss, the map is empty or the input not finite).
+    #[inline(always)]
+    fn at_speed(&self, m: &MotorParams, w_radps: f64) -> Option<AtSpeed> {
         if self.loss.is_empty() || !(m.t_max > 0.0 && m.w_max > 0.0) {
-            return 0.0;
+            return None;
         }
-        let t = if w_radps < 0.0 { -t_nm } else { t_nm } / m.t_max;
         let w = w_radps.abs() / m.w_max;
-        if !(t.is_finite() && w.is_finite()) {
+        if !w.is_finite() {
+            return None;
+        }
+        let (cell, frac) = self.speed_guess.locate(&self.speed, w);
+        Some(AtSpeed { cell, frac, backward: w_radps < 0.0 })
+    }
+
+    /// Bilinear loss [W] at rotor torque `t_nm` at the speed `s`.
+    #[inline(always)]
+    fn loss_at(&self, m: &MotorParams, s: &AtSpeed, t_nm: f64) -> f64 {
+        let t = if s.backward { -t_nm } else { t_nm } / m.t_max;
+        if !t.is_finite() {
             return 0.0;
         }
-        let at_axis = |axis: &[f64], x: f64| locate(axis, x.clamp(axis[0], axis[axis.len() - 1]), usize::MAX);
-        let (j, ft) = at_axis(&self.torque, t);
-        let (i, fw) = at_axis(&self.speed, w);
+        let (j, ft) = self.torque_guess.locate(&self.torque, t);
+        let (i, fw) = (s.cell, s.frac);
         let n = self.speed.len();
         let at = |j: usize, i: usize| self.loss[j * n + i];
         let lo = at(j, i) + fw * (at(j, i + 1) - at(j, i));
@@ -141,6 +223,54 @@ mod tests {
         // held at the edges
         assert_eq!(l.loss_w(&m, 400.0, 2000.0), l.loss_w(&m, 250.0, 1000.0));
         assert_eq!(LossMap::default().loss_w(&m, 100.0, 300.0), 0.0);
+    }
+
+    #[test]
+    fn an_unevenly_spaced_map_finds_the_same_cells_as_a_search() {
+        // nodes bunched near 0 torque and low speed: the first guess is often wrong there
+        let torque = vec![-1.0, -0.3, -0.1, -0.02, 0.0, 0.02, 0.1, 0.3, 1.0];
+        let speed = vec![0.0, 0.01, 0.05, 0.2, 1.0];
+        let loss: Vec<f64> = (0..torque.len() * speed.len()).map(|k| 0.001 * (k * k % 17) as f64).collect();
+        let l = LossMap::new(torque.clone(), speed.clone(), loss.clone()).unwrap();
+        let m = motor();
+        let bilinear = |t: f64, w: f64| {
+            let cell = |a: &[f64], x: f64| {
+                let x = x.clamp(a[0], a[a.len() - 1]);
+                locate(a, x, usize::MAX)
+            };
+            let ((j, ft), (i, fw)) = (cell(&torque, t), cell(&speed, w));
+            let at = |j: usize, i: usize| loss[j * speed.len() + i];
+            let lo = at(j, i) + fw * (at(j, i + 1) - at(j, i));
+            let hi = at(j + 1, i) + fw * (at(j + 1, i + 1) - at(j + 1, i));
+            100e3 * (lo + ft * (hi - lo))
+        };
+        for k in 0..2000 {
+            let t = -300.0 + 0.3 * k as f64;
+            let w = 0.6 * k as f64;
+            assert_eq!(l.loss_w(&m, t, w), bilinear(t / 250.0, w / 1000.0), "{t} {w}");
+        }
+    }
+
+    #[test]
+    fn an_evenly_spaced_map_interpolates_as_the_search_does() {
+        let torque: Vec<f64> = (0..21).map(|k| -1.0 + 0.1 * k as f64).collect();
+        let speed: Vec<f64> = (0..11).map(|k| 0.1 * k as f64).collect();
+        let f = |t: f64, w: f64| 0.01 + 0.02 * t * t + 0.03 * w.powf(1.5) + 0.005 * t.abs();
+        let loss: Vec<f64> = torque.iter().flat_map(|t| speed.iter().map(move |w| f(*t, *w))).collect();
+        let l = LossMap::new(torque.clone(), speed.clone(), loss.clone()).unwrap();
+        assert!(l.torque_guess.even && l.speed_guess.even);
+        let m = motor();
+        for k in 0..3000 {
+            let (t, w) = (-300.0 + 0.2 * k as f64, -100.0 + 0.4 * k as f64);
+            let tn = if w < 0.0 { -t } else { t } / 250.0;
+            let cell = |a: &[f64], x: f64| locate(a, x.clamp(a[0], a[a.len() - 1]), usize::MAX);
+            let ((j, ft), (i, fw)) = (cell(&torque, tn), cell(&speed, w.abs() / 1000.0));
+            let at = |j: usize, i: usize| loss[j * speed.len() + i];
+            let lo = at(j, i) + fw * (at(j, i + 1) - at(j, i));
+            let hi = at(j + 1, i) + fw * (at(j + 1, i + 1) - at(j + 1, i));
+            let want = 100e3 * (lo + ft * (hi - lo));
+            assert!((l.loss_w(&m, t, w) - want).abs() <= 1e-9 * want, "{t} {w}");
+        }
     }
 
     #[test]

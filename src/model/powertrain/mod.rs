@@ -16,6 +16,7 @@ pub mod transmission;
 
 use axle::Axle;
 use battery::Battery;
+use drive_unit::DriveUnit;
 use loss_map::LossMap;
 use motor::MotorParams;
 use power_limit::MAX_UNITS;
@@ -45,6 +46,12 @@ pub struct Powertrain {
     losses: [(LossMap, MotorParams); 2],
     /// whether any axle has a loss map (the lossless report model skips all loss work)
     lossy: bool,
+    /// whether any unit's transmission loses power (efficiency below 1 or a drag)
+    driveline_lossy: bool,
+    /// at the present state: the battery power (W) and each unit's motor and inverter loss (W,
+    /// unit order), computed once per state change ([`Powertrain::refresh`])
+    power_now: f64,
+    unit_loss: [f64; MAX_UNITS],
 }
 
 /// Output slot (positions F R FL FR RL RR) of unit `k` of axle `a`.
@@ -75,9 +82,14 @@ fn mechanical_shares(map: &LossMap, m: &MotorParams, w: f64, p_motoring: f64, p_
     let dir = if w < 0.0 { -1.0 } else { 1.0 };
     let t_m = (p_motoring / wa).min(m.t_max);
     let t_g = (p_generating / wa).min(m.t_max);
-    let pm = if p_motoring.is_finite() { (p_motoring - map.loss_w(m, dir * t_m, w)).max(0.0) } else { p_motoring };
-    let pg = if p_generating.is_finite() { p_generating + map.loss_w(m, -dir * t_g, w) } else { p_generating };
-    (pm, pg)
+    match (p_motoring.is_finite(), p_generating.is_finite()) {
+        (true, true) => {
+            let (lm, lg) = map.loss_pair_w(m, dir * t_m, -dir * t_g, w);
+            ((p_motoring - lm).max(0.0), p_generating + lg)
+        }
+        (true, false) => ((p_motoring - map.loss_w(m, dir * t_m, w)).max(0.0), p_generating),
+        _ => (p_motoring, p_generating + map.loss_w(m, -dir * t_g, w)),
+    }
 }
 
 fn pair(w: &[f64; 4], axle: usize) -> [f64; 2] {
@@ -96,7 +108,7 @@ impl Powertrain {
     /// Builds the layout of `p` (validated) with every unit in equilibrium with `wheel_speed`.
     pub fn new(p: &Params, wheel_speed: &[f64; 4]) -> Self {
         let ts = p.ts_control;
-        Powertrain {
+        let mut pt = Powertrain {
             axles: [Axle::new(&p.front, ts, pair(wheel_speed, 0)), Axle::new(&p.rear, ts, pair(wheel_speed, 1))],
             energy: 0.0,
             battery: Battery::new(&p.battery),
@@ -105,7 +117,90 @@ impl Powertrain {
                 (p.rear.loss_map.clone(), p.rear.motor.clone()),
             ],
             lossy: !(p.front.loss_map.is_empty() && p.rear.loss_map.is_empty()),
+            driveline_lossy: [&p.front, &p.rear]
+                .iter()
+                .any(|a| a.n_motor > 0 && (a.trans_efficiency != 1.0 || a.drag_torque != 0.0)),
+            power_now: 0.0,
+            unit_loss: [0.0; MAX_UNITS],
+        };
+        pt.refresh();
+        pt
+    }
+
+    /// Recomputes what depends on the state alone: the battery power and the motors' losses.
+    fn refresh(&mut self) {
+        if !self.lossy {
+            self.power_now = self.battery_power();
+            return;
         }
+        let mut p = 0.0;
+        let mut n = 0;
+        for (axle, (map, m)) in self.axles.iter().zip(&self.losses) {
+            for u in axle.units() {
+                let loss = if map.is_empty() { 0.0 } else { map.loss_w(m, u.torque(), u.speed()) };
+                p += u.torque() * u.speed();
+                p += loss;
+                self.unit_loss[n] = loss;
+                n += 1;
+            }
+        }
+        self.power_now = p;
+    }
+
+    /// Whether anything in the powertrain loses power (a loss map or a lossy transmission).
+    pub fn has_losses(&self) -> bool {
+        self.lossy || self.driveline_lossy
+    }
+
+    /// The battery's discharge and charge limits (W, + and −) as the powers they allow at the
+    /// wheels: each motor takes an equal share of the battery's power; motoring, its motor's and
+    /// inverter's loss (at the torque the share gives), the drag and the transmission's loss come
+    /// off on the way to the wheel; regenerating, they are added to what the wheel must give for
+    /// the battery to take its share. The two motors of an axle are taken at their mean speed.
+    /// Without losses the limits themselves (report figure 3).
+    ///
+    /// `need` = (propulsion, regeneration magnitude), W: the caller only compares the result with
+    /// these (the powertrain's own availability at the wheel speed): a side whose limit provably
+    /// reaches its need returns a bound instead of the exact value, skipping the loss lookups.
+    pub fn wheel_power_limits(&self, p_discharge: f64, p_charge: f64, need: (f64, f64)) -> (f64, f64) {
+        let n: usize = self.axles.iter().map(Axle::n_motor).sum();
+        if !self.has_losses() || n == 0 || !p_discharge.is_finite() || !p_charge.is_finite() {
+            return (p_discharge, p_charge);
+        }
+        let share = 1.0 / n as f64;
+        let (pd, pc) = (p_discharge.max(0.0) * share, -p_charge.min(0.0) * share);
+        // margins for the caller's division by the wheel speed
+        let reaches = |limit: f64, need: f64| limit >= need * (1.0 + 1e-9) + 1e-9;
+        // lower bounds: every loss at its largest; regeneration's losses only raise it
+        let mut prop_low = 0.0;
+        for (axle, (map, m)) in self.axles.iter().zip(&self.losses) {
+            for u in axle.units() {
+                let dl = u.physics.driveline();
+                let drag = dl.rotor_drag(u.speed()) * u.speed();
+                prop_low += ((pd - map.max_loss_w(m) - drag) * dl.eta).max(0.0);
+            }
+        }
+        let prop_done = reaches(prop_low, need.0);
+        let regen_done = reaches(-p_charge.min(0.0), need.1);
+        if prop_done && regen_done {
+            return (prop_low, p_charge);
+        }
+        let (pd, pc) = (if prop_done { f64::INFINITY } else { pd }, if regen_done { f64::INFINITY } else { pc });
+        let (mut prop, mut regen) = (0.0, 0.0);
+        for (axle, (map, m)) in self.axles.iter().zip(&self.losses) {
+            let units = axle.units();
+            if units.is_empty() {
+                continue;
+            }
+            let k = units.len() as f64;
+            let w = units.iter().map(DriveUnit::speed).sum::<f64>() / k;
+            let (pm, pg) = if map.is_empty() { (pd, pc) } else { mechanical_shares(map, m, w, pd, pc) };
+            let dl = units[0].physics.driveline();
+            let drag = dl.rotor_drag(w) * w;
+            prop += k * ((pm - drag) * dl.eta).max(0.0);
+            regen += k * (pg / dl.eta + drag);
+        }
+        (if prop_done { prop_low } else { prop }, if regen_done { p_charge } else { -regen })
     }
 
     /// Sets the held motor commands from the wheel-torque requests `req` (N m, FL FR RL RR).
@@ -138,13 +233,13 @@ impl Powertrain {
         let a = &self.axles[axle];
         let unit = |k: usize| {
             let u = &a.units()[k];
-            let (i, w, (motoring, generating)) = (u.physics.ratio, u.speed(), own[first + k]);
+            let (dl, w, (motoring, generating)) = (u.physics.driveline(), u.speed(), own[first + k]);
             // what motor::apply gives for an unbounded request either way: forward torque is
             // motoring when the rotor turns forward (or stands), backward torque when it turns
-            // backward
+            // backward; at the wheel after the transmission's losses
             let forward = if w >= 0.0 { motoring } else { generating };
             let backward = if w <= 0.0 { motoring } else { generating };
-            (forward * i, -backward * i)
+            (dl.shaft_torque_for(forward, w), dl.shaft_torque_for(-backward, w))
         };
         match a {
             Axle::Unpowered => (0.0, 0.0),
@@ -173,18 +268,36 @@ impl Powertrain {
         // Requested power per unit: what the motor would deliver of its request on its own
         // limits, so a share of the battery limit that a motor could not use is not lost.
         let mut p_req = [0.0; MAX_UNITS];
+        let mut t_req = [0.0; MAX_UNITS];
         let mut n = 0;
         for (a, axle) in self.axles.iter().enumerate() {
-            let (map, scale) = &self.losses[a];
             for (k, unit) in axle.units().iter().enumerate() {
-                let t_req = transmission::input_torque(unit.physics.ratio, axle.unit_request(k, pair(req, a)));
-                let t = motor::apply(t_req, unit.speed(), own[n]);
-                // the battery's side: with the motor's and inverter's loss
-                p_req[n] = t * unit.speed() + if self.lossy { map.loss_w(scale, t, unit.speed()) } else { 0.0 };
+                let t = unit.physics.driveline().rotor_torque_for(axle.unit_request(k, pair(req, a)), unit.speed());
+                t_req[n] = motor::apply(t, unit.speed(), own[n]);
+                p_req[n] = t_req[n] * unit.speed();
                 n += 1;
             }
         }
-        let lim = power_limit::arbitrate(&p_req, n, p_discharge, p_charge, p.power_limit.threshold);
+        let threshold = p.power_limit.threshold;
+        if self.lossy {
+            // the battery's side: with the motor's and inverter's loss. The losses (≥ 0) can
+            // only raise the motoring sum, by at most each map's largest loss, and only lower the
+            // generating one: when the battery could not limit even so, they change nothing.
+            let pos: f64 = p_req[..n].iter().filter(|p| **p > 0.0).sum();
+            let neg: f64 = -p_req[..n].iter().filter(|p| **p < 0.0).sum::<f64>();
+            let most: f64 =
+                (0..2).map(|a| self.losses[a].0.max_loss_w(&self.losses[a].1) * self.axles[a].n_motor() as f64).sum();
+            if power_limit::could_limit(pos + most, neg, p_discharge, p_charge, threshold) {
+                let mut u = 0;
+                for (axle, (map, scale)) in self.axles.iter().zip(&self.losses) {
+                    for unit in axle.units() {
+                        p_req[u] += map.loss_w(scale, t_req[u], unit.speed());
+                        u += 1;
+                    }
+                }
+            }
+        }
+        let lim = power_limit::arbitrate(&p_req, n, p_discharge, p_charge, threshold);
         let mut u = 0;
         for (a, axle) in self.axles.iter_mut().enumerate() {
             let ap = axle_params(p, a);
@@ -193,9 +306,11 @@ impl Powertrain {
             let (map, scale) = &self.losses[a];
             for (k, unit) in axle.units_mut().iter_mut().enumerate() {
                 let m = &derated(&ap.motor, derate[slots[k]]);
-                let t_req = transmission::input_torque(unit.physics.ratio, reqs[k]);
                 let w = unit.speed();
-                let (pm, pg) = if map.is_empty() {
+                let t_req = unit.physics.driveline().rotor_torque_for(reqs[k], w);
+                // a share that covers the motor's own power with any loss changes nothing
+                let covered = lim.motoring[u] >= m.p_max + map.max_loss_w(scale) && lim.generating[u] >= m.p_max;
+                let (pm, pg) = if map.is_empty() || covered {
                     (lim.motoring[u], lim.generating[u])
                 } else {
                     mechanical_shares(map, scale, w, lim.motoring[u], lim.generating[u])
@@ -214,7 +329,7 @@ impl Powertrain {
 
     /// Integrates all units over `h` seconds against the held wheel speeds.
     pub fn advance(&mut self, h: f64, wheel_speed: &[f64; 4]) {
-        let p0 = self.battery_power();
+        let p0 = self.power_now;
         for (a, axle) in self.axles.iter_mut().enumerate() {
             let w = pair(wheel_speed, a);
             let ws = [axle.unit_wheel_speed(0, w), axle.unit_wheel_speed(1, w)];
@@ -223,7 +338,8 @@ impl Powertrain {
             }
         }
         // Trapezoidal: the power is bilinear in the state, the only non-exact quantity here.
-        let p1 = self.battery_power();
+        self.refresh();
+        let p1 = self.power_now;
         self.energy += 0.5 * (p0 + p1) * h;
         self.battery.advance(h, p0, p1);
     }
@@ -264,6 +380,8 @@ impl Powertrain {
             out.motor_power_loss = [0.0; 6];
         }
         out.body_torque = 0.0;
+        let mut driveline_loss = 0.0;
+        let mut n = 0;
         for (a, axle) in self.axles.iter().enumerate() {
             let w = pair(wheel_speed, a);
             let t = axle.wheel_torques(w);
@@ -274,14 +392,18 @@ impl Powertrain {
                 out.motor_torque[slot] = unit.torque();
                 out.motor_speed[slot] = unit.speed();
                 if self.lossy {
-                    let (map, m) = &self.losses[a];
-                    out.motor_power_loss[slot] = map.loss_w(m, unit.torque(), unit.speed());
+                    out.motor_power_loss[slot] = self.unit_loss[n];
                 }
-                out.body_torque += unit.physics.body_torque(&unit.x, axle.unit_wheel_speed(k, w));
+                n += 1;
+                let w_unit = axle.unit_wheel_speed(k, w);
+                if self.driveline_lossy {
+                    driveline_loss += unit.physics.driveline_loss(&unit.x, w_unit);
+                }
+                out.body_torque += unit.physics.body_torque(&unit.x, w_unit);
             }
         }
-        out.battery_power = self.battery_power();
-        out.power_loss = if self.lossy { out.motor_power_loss.iter().sum() } else { 0.0 };
+        out.battery_power = self.power_now;
+        out.power_loss = if self.lossy { out.motor_power_loss.iter().sum() } else { 0.0 } + driveline_loss;
         out.battery_energy = self.energy;
         let t = self.battery.terminal(out.battery_power);
         out.battery_soc = self.battery.soc;
@@ -320,7 +442,9 @@ impl Snapshot for Powertrain {
             u.cmd = r.f64()?;
         }
         self.energy = r.f64()?;
-        self.battery.restore(r)
+        self.battery.restore(r)?;
+        self.refresh();
+        Ok(())
     }
 }
 

@@ -48,6 +48,13 @@ pub fn arbitrate(p_req: &[f64; MAX_UNITS], n: usize, p_discharge: f64, p_charge:
     out
 }
 
+/// Whether [`arbitrate`] could limit anything when the motoring requests sum to at most
+/// `pos_upper` and the generating ones to at most `neg_upper` (magnitude): false means every
+/// share is unlimited whatever the requests within those bounds.
+pub fn could_limit(pos_upper: f64, neg_upper: f64, p_discharge: f64, p_charge: f64, threshold: f64) -> bool {
+    pos_upper > threshold * p_discharge.max(0.0) || neg_upper > threshold * (-p_charge).max(0.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

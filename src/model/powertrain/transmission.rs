@@ -1,14 +1,97 @@
-//! Transmission (report 3.4.2.2, eq. 5): a lossless fixed ratio between the rotor and the
-//! driveshaft. ω_out = ω_in / ratio, T_in = T_out / ratio.
+//! Transmission (report 3.4.2.2, eq. 5): a fixed ratio between the rotor and the driveshaft,
+//! ω_out = ω_in / ratio. The report's transmission is lossless, T_in = T_out / ratio.
+//!
+//! Beyond the report (its section 7, driveline losses), each drive unit's gears and bearings may
+//! lose power, both 1 / 0 by default so the report's model is unchanged:
+//! - `PTparams.<Axle>.Trans_efficiency` η, applied in the direction the power flows: the gear
+//!   takes T_out / (η · ratio) from the rotor when it drives the wheel (T_out · ω ≥ 0) and gives
+//!   it η · T_out / ratio when the wheel drives it (regeneration);
+//! - `PTparams.<Axle>.DragTorque` D, bearing and gear drag referred to the wheels (the sum over
+//!   the axle's wheels; a two-motor axle gives each unit half): D / ratio at the rotor, opposing
+//!   its rotation and fading linearly to 0 below [`DRAG_FADE_SPEED`] so it stays continuous
+//!   through standstill.
+
+/// Wheel-side speed (rad/s) below which the drag fades linearly to 0.
+pub const DRAG_FADE_SPEED: f64 = 0.1;
 
 /// Speed on the driveshaft side for rotor speed `w_motor`.
 pub fn output_speed(ratio: f64, w_motor: f64) -> f64 {
     w_motor / ratio
 }
 
-/// Torque the driveshaft puts back on the rotor for a shaft torque `t_out`.
+/// Torque the driveshaft puts back on the rotor for a shaft torque `t_out` (lossless).
 pub fn input_torque(ratio: f64, t_out: f64) -> f64 {
     t_out / ratio
+}
+
+/// One drive unit's transmission with its losses.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Driveline {
+    /// rotor speed / shaft speed
+    pub ratio: f64,
+    /// efficiency in the direction of power flow, (0, 1]
+    pub eta: f64,
+    /// drag of this unit referred to the wheel side, N m, ≥ 0
+    pub drag: f64,
+}
+
+impl Driveline {
+    /// Whether the gear loses nothing (the report's transmission).
+    pub fn lossless(&self) -> bool {
+        self.eta == 1.0 && self.drag == 0.0
+    }
+
+    /// Torque the gear takes from the rotor per N m of `t_out`/ratio at rotor speed `w_motor`:
+    /// 1/η while power flows to the wheel, η while it flows back.
+    pub fn flow_factor(&self, t_out: f64, w_motor: f64) -> f64 {
+        if t_out * w_motor >= 0.0 {
+            1.0 / self.eta
+        } else {
+            self.eta
+        }
+    }
+
+    /// The drag at the rotor, N m, with the sign of `w_motor` (it opposes the rotation).
+    pub fn rotor_drag(&self, w_motor: f64) -> f64 {
+        if self.drag == 0.0 {
+            return 0.0;
+        }
+        self.drag / self.ratio * (w_motor / (self.ratio * DRAG_FADE_SPEED)).clamp(-1.0, 1.0)
+    }
+
+    /// Rotor torque that holds shaft torque `t_out` at rotor speed `w_motor` in steady state:
+    /// what the motor control commands for a wheel-torque request, so the wheel gets the request.
+    pub fn rotor_torque_for(&self, t_out: f64, w_motor: f64) -> f64 {
+        if self.lossless() {
+            return input_torque(self.ratio, t_out);
+        }
+        self.flow_factor(t_out, w_motor) * t_out / self.ratio + self.rotor_drag(w_motor)
+    }
+
+    /// Steady shaft torque for rotor torque `t` at rotor speed `w_motor`: the inverse of
+    /// [`Driveline::rotor_torque_for`], what a motor limit gives at the wheel.
+    pub fn shaft_torque_for(&self, t: f64, w_motor: f64) -> f64 {
+        if self.lossless() {
+            return t * self.ratio;
+        }
+        let net = t - self.rotor_drag(w_motor);
+        let s = net * self.ratio;
+        if net * w_motor >= 0.0 {
+            s * self.eta
+        } else {
+            s / self.eta
+        }
+    }
+
+    /// Power (W, ≥ 0) lost in the gear and to the drag at shaft torque `t_out` and rotor speed
+    /// `w_motor`.
+    pub fn power_loss(&self, t_out: f64, w_motor: f64) -> f64 {
+        if self.lossless() {
+            return 0.0;
+        }
+        let p = t_out * w_motor / self.ratio;
+        (self.flow_factor(t_out, w_motor) - 1.0) * p + self.rotor_drag(w_motor) * w_motor
+    }
 }
 
 #[cfg(test)]
@@ -22,5 +105,37 @@ mod tests {
         let p_out = t * output_speed(r, w);
         assert!((p_in - p_out).abs() < 1e-9);
         assert_eq!(output_speed(r, w), 100.0);
+        let d = Driveline { ratio: r, eta: 1.0, drag: 0.0 };
+        assert_eq!(d.rotor_torque_for(t, w), t / r);
+        assert_eq!(d.shaft_torque_for(200.0, w), 200.0 * r);
+        assert_eq!(d.power_loss(t, w), 0.0);
+    }
+
+    #[test]
+    fn efficiency_follows_the_power_flow_and_the_drag_opposes_rotation() {
+        let d = Driveline { ratio: 9.0, eta: 0.95, drag: 4.5 };
+        let w = 900.0; // rotor, rad/s: 100 rad/s at the wheel, above the drag's fade
+                       // motoring: the motor supplies the gear loss and the drag
+        let t = d.rotor_torque_for(1800.0, w);
+        assert!((t - (1800.0 / (0.95 * 9.0) + 0.5)).abs() < 1e-12, "{t}");
+        let p_rotor = t * w;
+        let p_wheel = 1800.0 * w / 9.0;
+        assert!((p_rotor - p_wheel - d.power_loss(1800.0, w)).abs() < 1e-6);
+        // regenerating: the rotor gets less than the wheel gives, the drag still takes its part
+        let t = d.rotor_torque_for(-1800.0, w);
+        assert!((t - (-0.95 * 1800.0 / 9.0 + 0.5)).abs() < 1e-12, "{t}");
+        let p_rotor = t * w;
+        let p_wheel = -1800.0 * w / 9.0;
+        assert!(p_rotor > p_wheel && (p_rotor - p_wheel - d.power_loss(-1800.0, w)).abs() < 1e-6);
+        // each the inverse of the other, both directions and both senses of rotation
+        for (tq, wm) in [(1800.0, w), (-1800.0, w), (1800.0, -w), (-1800.0, -w), (300.0, 0.2)] {
+            let back = d.shaft_torque_for(d.rotor_torque_for(tq, wm), wm);
+            assert!((back - tq).abs() < 1e-9, "{tq} {wm}: {back}");
+            assert!(d.power_loss(tq, wm) >= 0.0);
+        }
+        // the drag fades to 0 through standstill, continuous
+        assert_eq!(d.rotor_drag(0.0), 0.0);
+        assert!((d.rotor_drag(-9.0 * DRAG_FADE_SPEED) + 0.5).abs() < 1e-12);
+        assert!((d.rotor_drag(0.45) - 0.25).abs() < 1e-12);
     }
 }
