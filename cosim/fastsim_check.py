@@ -198,7 +198,10 @@ def default_vehicle(params_file: str = "default.toml", loss_map_speed_kmh: float
       has no speed axis);
     - battery: Battery.Capacity (A h) x the mean of the OCV curve over SOC 0..1; with
       Battery.Model 1, R_internal and the OCV at SOC_init; SOC_init;
-    - regeneration fade: Brake.RegenFadeSpeed; aux load 0 (the FMU has none).
+    - regeneration fade: Brake.RegenFadeSpeed; aux load 0 (the FMU has none);
+    - driveline: Trans_efficiency (the axles' mean; FASTSim has one transmission) and DragTorque
+      as the rolling resistance it equals, sum of DragTorque / (R_w m g) over the driven axles
+      (FASTSim has no drag torque; the FMU's fades out below 0.1 rad/s, a negligible difference).
     """
     from vehiclemodels.parameters_vehicle2 import parameters_vehicle2
 
@@ -225,6 +228,10 @@ def default_vehicle(params_file: str = "default.toml", loss_map_speed_kmh: float
     else:
         motor_efficiency = 1.0
 
+    driven = [a for n, a in zip(n_motor, axles, strict=True) if n]
+    trans_eff = float(np.mean([a.get("Trans_efficiency", 1.0) for a in driven]))
+    drag_crr = sum(a.get("DragTorque", 0.0) for a in driven) / (cr2.R_w * cr2.m * 9.81)
+
     bat = p["Battery"]
     soc, ocv = _ocv_curve(bat)
     mean_ocv = float(np.trapezoid(ocv, soc))
@@ -232,14 +239,14 @@ def default_vehicle(params_file: str = "default.toml", loss_map_speed_kmh: float
         "mass_kg": float(cr2.m),
         "drag_area_m2": float(chassis_defaults["cda"]),
         "air_density": float(chassis_defaults["rho"]),
-        "rolling_coefficient": float(chassis_defaults["c_rr"]),
+        "rolling_coefficient": float(chassis_defaults["c_rr"]) + drag_crr,
         "wheel_radius_m": float(cr2.R_w),
         "motor_power_w": float(motor_power),
         "motor_efficiency": motor_efficiency,
         "battery_capacity_kwh": bat["Capacity"] * mean_ocv / 1000.0,
         "aux_power_w": 0.0,
         "wheel_inertia_kg_m2": 4 * float(cr2.I_y_w) + rotor_inertia,
-        "transmission_efficiency": 1.0,
+        "transmission_efficiency": trans_eff,
         "regen_fade_speed_ms": float(p["Brake"]["RegenFadeSpeed"]),
         "soc_init": float(bat["SOC_init"]),
         "drive_type": drive_type,
