@@ -48,6 +48,8 @@ struct Guess {
     /// 1 / mean spacing
     inv_step: f64,
     last_cell: usize,
+    /// the last node's position, `last_cell + 1`
+    last_pos: f64,
     even: bool,
 }
 
@@ -57,16 +59,17 @@ impl Guess {
         let (first, range) = (axis[0], axis[n - 1] - axis[0]);
         let step = range / (n - 1) as f64;
         let even = axis.iter().enumerate().all(|(k, x)| (x - (first + k as f64 * step)).abs() <= 1e-9 * range);
-        Guess { first, inv_step: 1.0 / step, last_cell: n - 2, even }
+        Guess { first, inv_step: 1.0 / step, last_cell: n - 2, last_pos: (n - 1) as f64, even }
     }
 
     /// The cell of `x` (finite; clamped to the axis) and the fraction in it.
     #[inline(always)]
     fn locate(&self, axis: &[f64], x: f64) -> (usize, f64) {
         if self.even {
-            let pos = ((x - self.first) * self.inv_step).clamp(0.0, (self.last_cell + 1) as f64);
-            let i = (pos as usize).min(self.last_cell);
-            return (i, pos - i as f64);
+            let pos = ((x - self.first) * self.inv_step).clamp(0.0, self.last_pos);
+            // i64 converts in one instruction each way; pos is in [0, 63]
+            let i = (pos as i64).min(self.last_cell as i64);
+            return (i as usize, pos - i as f64);
         }
         let x = x.clamp(axis[0], axis[axis.len() - 1]);
         // float → usize saturates, so this is always a valid cell
