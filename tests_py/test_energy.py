@@ -96,7 +96,7 @@ def test_energy_balance_with_losses_in_traction_and_regeneration(slave):
     within 1 % in each phase; the motors' and inverters' efficiency (wheel work / battery energy in
     traction, battery energy / wheel work in regeneration) is 0.70-0.98; Battery.Current =
     Battery.Power / Battery.Voltage throughout."""
-    outs = [*OUT, "PT.PowerLoss", *[f"PT.W{w}.Trq_Drive" for w in WHEELS]]
+    outs = [*OUT, "PT.PowerLoss", "PT.LossEnergy", *[f"PT.W{w}.Trq_Drive" for w in WHEELS]]
     c = {n: i for i, n in enumerate(outs)}
     w = 20.0 / R_WHEEL
     vals = {f"PT.W{p}.rotv": w for p in WHEELS}
@@ -119,6 +119,10 @@ def test_energy_balance_with_losses_in_traction_and_regeneration(slave):
         print(f"{kind}: battery {e_batt / 1e3:.2f} kJ, wheels {e_wheel / 1e3:.2f} kJ, losses {e_loss / 1e3:.2f} kJ, "
               f"balance error {(e_batt - e_wheel - e_loss) / abs(e_batt):.2e}, efficiency {eff:.3f}")
         assert 0.70 <= eff <= 0.98, (kind, eff)
+        # the FMU's own integrals (per integration segment) say the same
+        e_batt_fmu = y[hi, c["Battery.Energy"]] - y[lo, c["Battery.Energy"]]
+        e_loss_fmu = y[hi, c["PT.LossEnergy"]] - y[lo, c["PT.LossEnergy"]]
+        assert e_batt_fmu == pytest.approx(e_batt, rel=1e-9) and e_loss_fmu == pytest.approx(e_loss, rel=1e-9)
     i, p, v = (y[1:, c[k]] for k in ("Battery.Current", "Battery.Power", "Battery.Voltage"))
     assert np.allclose(i, p / v, rtol=1e-9)
 
@@ -127,12 +131,12 @@ def test_without_loss_maps_nothing_is_lost(slave):
     """The default (no loss map): PT.PowerLoss = 0 and Battery.Power = the sum of T x w of the
     motors exactly, as in the report."""
     motors = [f"PT.Motor.{p}.{q}" for p in ("FL", "FR", "RL", "RR") for q in ("Trq", "rotv")]
-    outs = ["PT.PowerLoss", "Battery.Power", *motors]
+    outs = ["PT.PowerLoss", "Battery.Power", *motors, "PT.LossEnergy"]
     vals = {f"PT.W{p}.rotv": 20.0 / R_WHEEL for p in WHEELS}
     vals.update({f"TorqueRequest.{p}": 400.0 for p in WHEELS})
     slave.init("awd_2x2.toml", vals)
     y = run_steps(slave, 500, outputs=outs)[1]
-    assert np.all(y[:, 0] == 0.0)
+    assert np.all(y[:, 0] == 0.0) and np.all(y[:, -1] == 0.0)
     mech = sum(y[:, 2 + 2 * k] * y[:, 3 + 2 * k] for k in range(4))
     assert np.array_equal(y[:, 1], mech)
 

@@ -9,7 +9,10 @@ from fmpy.fmi1 import FMICallException
 from fmu_helpers import WHEELS, run_steps
 
 OUT = [f"PT.W{w}.Trq_Drive" for w in WHEELS] + ["PT.Trq_Supp2Bdy1.y", "Battery.Energy", "TM.SlipControl.RL",
-                                                 "TM.L2R.Rear", "MCU.TorqueDemand"]
+                                                 "TM.L2R.Rear", "MCU.TorqueDemand", "PT.PowerLoss",
+                                                 "PT.LossEnergy", "Battery.SOC", "Battery.Voltage"]
+# the state's size: a few KiB, plus the loss maps (params/losses.toml: two of 21 x 21 nodes)
+MAX_BLOB = {"awd_2x2.toml": 8192, "losses.toml": 24576}
 START = {"TV_active": True, "SC_active": True, "Driver.GasPedal": 0.8}
 
 
@@ -25,9 +28,10 @@ def profile(k):
     return u
 
 
-def test_get_set_reruns_identically(make_slave):
+@pytest.mark.parametrize("layout", MAX_BLOB)
+def test_get_set_reruns_identically(make_slave, layout):
     s = make_slave()
-    s.init("awd_2x2.toml", START, external=None)
+    s.init(layout, START, external=None)
     run_steps(s, 600, outputs=OUT, inputs=profile)
     state = s.getFMUstate()
     _, first = run_steps(s, 600, outputs=OUT, inputs=lambda k: profile(600 + k), t0=0.6)
@@ -38,19 +42,22 @@ def test_get_set_reruns_identically(make_slave):
     s.freeFMUstate(state)
 
 
-def test_serialized_state_continues_in_a_fresh_instance(make_slave):
+@pytest.mark.parametrize("layout", MAX_BLOB)
+def test_serialized_state_continues_in_a_fresh_instance(make_slave, layout):
     a = make_slave("a")
-    a.init("awd_2x2.toml", START, external=None)
+    a.init(layout, START, external=None)
     run_steps(a, 800, outputs=OUT, inputs=profile)
     st = a.getFMUstate()
     blob = a.serializeFMUstate(st)
-    assert 500 < len(blob) < 8192
+    assert 500 < len(blob) < MAX_BLOB[layout], len(blob)
     _, want = run_steps(a, 500, outputs=OUT, inputs=lambda k: profile(800 + k), t0=0.8)
     b = make_slave("b")  # fresh, default parameters, never initialized
     st_b = b.deSerializeFMUstate(blob)
     b.setFMUstate(st_b)
     _, got = run_steps(b, 500, outputs=OUT, inputs=lambda k: profile(800 + k), t0=0.8)
     assert np.array_equal(want[1:], got[1:])
+    if layout == "losses.toml":
+        assert np.all(np.diff(got[:, OUT.index("PT.LossEnergy")]) > 0), "losses accumulate across the restore"
 
 
 @pytest.mark.parametrize("how", ["flip", "truncate", "foreign"])

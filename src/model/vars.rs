@@ -124,8 +124,10 @@ pub struct Outputs {
     pub motor_speed: [f64; 6],
     /// W, motor and inverter loss, positions F R FL FR RL RR
     pub motor_power_loss: [f64; 6],
-    /// W, all powertrain losses (the motors' and inverters')
+    /// W, all powertrain losses (motors, inverters, transmissions and drag)
     pub power_loss: f64,
+    /// J, the integral of `power_loss` since initialization
+    pub loss_energy: f64,
     /// W
     pub battery_power: f64,
     /// J

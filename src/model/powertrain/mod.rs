@@ -52,6 +52,10 @@ pub struct Powertrain {
     /// unit order), computed once per state change ([`Powertrain::refresh`])
     power_now: f64,
     unit_loss: [f64; MAX_UNITS],
+    /// J since initialization: the integral of all losses (0 when lossless)
+    loss_energy: f64,
+    /// W, all losses at the state and the wheel speeds of the last segment's end
+    loss_now: f64,
 }
 
 /// Output slot (positions F R FL FR RL RR) of unit `k` of axle `a`.
@@ -122,9 +126,30 @@ impl Powertrain {
                 .any(|a| a.n_motor > 0 && (a.trans_efficiency != 1.0 || a.drag_torque != 0.0)),
             power_now: 0.0,
             unit_loss: [0.0; MAX_UNITS],
+            loss_energy: 0.0,
+            loss_now: 0.0,
         };
         pt.refresh();
+        pt.loss_now = pt.total_loss(wheel_speed);
         pt
+    }
+
+    /// All losses (W) at the present state and wheel speeds `wheel_speed`: the motors' and
+    /// inverters' (as [`Powertrain::refresh`] last computed them) and the transmissions'.
+    fn total_loss(&self, wheel_speed: &[f64; 4]) -> f64 {
+        if !self.has_losses() {
+            return 0.0;
+        }
+        let mut loss: f64 = self.unit_loss.iter().sum();
+        if self.driveline_lossy {
+            for (a, axle) in self.axles.iter().enumerate() {
+                let w = pair(wheel_speed, a);
+                for (k, u) in axle.units().iter().enumerate() {
+                    loss += u.physics.driveline_loss(&u.x, axle.unit_wheel_speed(k, w));
+                }
+            }
+        }
+        loss
     }
 
     /// Recomputes what depends on the state alone: the battery power and the motors' losses.
@@ -342,6 +367,11 @@ impl Powertrain {
         let p1 = self.power_now;
         self.energy += 0.5 * (p0 + p1) * h;
         self.battery.advance(h, p0, p1);
+        if self.has_losses() {
+            let l1 = self.total_loss(wheel_speed);
+            self.loss_energy += 0.5 * (self.loss_now + l1) * h;
+            self.loss_now = l1;
+        }
     }
 
     /// Torque the motors of `axle` (0 front, 1 rear) can deliver at its wheels now, from each
@@ -405,6 +435,7 @@ impl Powertrain {
         out.battery_power = self.power_now;
         out.power_loss = if self.lossy { out.motor_power_loss.iter().sum() } else { 0.0 } + driveline_loss;
         out.battery_energy = self.energy;
+        out.loss_energy = self.loss_energy;
         let t = self.battery.terminal(out.battery_power);
         out.battery_soc = self.battery.soc;
         out.battery_voltage = t.voltage;
@@ -413,8 +444,8 @@ impl Powertrain {
     }
 }
 
-/// The number of drive units, then per unit its state and held command, then the energy and the
-/// battery's state of charge.
+/// The number of drive units, then per unit its state and held command, then the energy, the
+/// loss energy and the losses at the last segment's end, and the battery's state of charge.
 impl Snapshot for Powertrain {
     fn save(&self, w: &mut Writer) {
         let n: usize = self.axles.iter().map(Axle::n_motor).sum();
@@ -426,6 +457,8 @@ impl Snapshot for Powertrain {
             w.f64(u.cmd);
         }
         w.f64(self.energy);
+        w.f64(self.loss_energy);
+        w.f64(self.loss_now);
         self.battery.save(w);
     }
 
@@ -442,6 +475,8 @@ impl Snapshot for Powertrain {
             u.cmd = r.f64()?;
         }
         self.energy = r.f64()?;
+        self.loss_energy = r.f64()?;
+        self.loss_now = r.f64()?;
         self.battery.restore(r)?;
         self.refresh();
         Ok(())
