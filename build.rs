@@ -823,6 +823,25 @@ fn rust_code(vars: &[Resolved], guid: &str) -> String {
         }
         let _ = writeln!(s, "        _ => {{}}\n    }}\n}}");
     }
+    // the hot path of fmi2GetReal / fmi2SetReal: one match on the value reference (dense per
+    // type, so one jump table), without the detour through REAL_INDEX
+    let reals: Vec<&Resolved> = vars.iter().filter(|r| r.v.ty == "Real").collect();
+    let _ = writeln!(s, "/// Value of the Real variable with value reference `vr`; None for an unknown one.");
+    let _ = writeln!(s, "#[inline]");
+    let _ = writeln!(s, "pub fn get_real_vr(v: &Vars, vr: u32) -> Option<f64> {{");
+    let _ = writeln!(s, "    Some(match vr {{");
+    for r in &reals {
+        let _ = writeln!(s, "        {} => v.{},", r.vr, r.v.rust);
+    }
+    let _ = writeln!(s, "        _ => return None,\n    }})\n}}");
+    let _ = writeln!(s, "/// Sets the Real variable with value reference `vr` (nothing for an unknown one).");
+    let _ = writeln!(s, "#[inline]");
+    let _ = writeln!(s, "pub fn set_real_vr(v: &mut Vars, vr: u32, x: f64) {{");
+    let _ = writeln!(s, "    match vr {{");
+    for r in &reals {
+        let _ = writeln!(s, "        {} => v.{} = x,", r.vr, r.v.rust);
+    }
+    let _ = writeln!(s, "        _ => {{}}\n    }}\n}}");
     // defaults
     let _ = writeln!(s, "/// Sets every input and parameter to its start value (params/default.toml for parameters).");
     let _ = writeln!(s, "pub fn set_start_values(v: &mut Vars) {{");

@@ -43,8 +43,8 @@ impl Instance {
         self.prepare_get("fmi2GetReal")?;
         let vars = self.model.as_ref().map_or(&self.vars, |m| &m.vars);
         for (vr, o) in vrs.iter().zip(out.iter_mut()) {
-            match g::index_real(*vr) {
-                Some(i) => *o = g::get_real(vars, i),
+            match g::get_real_vr(vars, *vr) {
+                Some(x) => *o = x,
                 None => return Err(self.error(format_args!("fmi2GetReal: unknown Real value reference {vr}"))),
             }
         }
@@ -121,33 +121,29 @@ impl Instance {
     /// Checks all values first, then sets them, so a rejected call changes nothing. Real inputs
     /// outside their declared range are clamped with a warning; parameters are rejected.
     pub fn set_real(&mut self, vrs: &[Fmi2ValueReference], vals: &[f64]) -> R {
-        // the real-time path: inputs within their range, no warning to clear, at most FAST
-        // values (their indices kept on the stack), after initialization
-        const FAST: usize = 32;
-        if vrs.len() <= FAST && self.state == State::StepComplete {
-            let mut idx = [0usize; FAST];
-            let mut ok = true;
-            for (k, (vr, x)) in vrs.iter().zip(vals).enumerate() {
-                match (g::REAL_INPUT_RANGE.get(*vr as usize), g::index_real(*vr)) {
-                    (Some(&(lo, hi)), Some(i)) if lo <= *x && *x <= hi && !self.warned[i] => idx[k] = i,
-                    _ => {
-                        ok = false;
-                        break;
-                    }
+        // the real-time path, after initialization: inputs within their range, no warning to
+        // clear; one pass checks every value, a second sets them
+        if self.state == State::StepComplete && vrs.iter().zip(vals).all(|(vr, x)| self.fast_settable(*vr, *x)) {
+            if let Some(m) = self.model.as_mut() {
+                self.outputs_dirty = true;
+                for (vr, x) in vrs.iter().zip(vals) {
+                    self.host_set[g::REAL_INDEX[*vr as usize]] = true;
+                    g::set_real_vr(&mut m.vars, *vr, *x);
                 }
-            }
-            if ok {
-                if let Some(m) = self.model.as_mut() {
-                    self.outputs_dirty = true;
-                    for (i, x) in idx.iter().zip(vals) {
-                        self.host_set[*i] = true;
-                        g::set_real(&mut m.vars, *i, *x);
-                    }
-                    return Ok(FMI2_OK);
-                }
+                return Ok(FMI2_OK);
             }
         }
         self.set_real_checked(vrs, vals)
+    }
+
+    /// Whether Real value reference `vr` is an input that may take `x` without any check or
+    /// warning: `x` within the input's range (so not NaN), and no warning to clear.
+    #[inline]
+    fn fast_settable(&self, vr: Fmi2ValueReference, x: f64) -> bool {
+        match g::REAL_INPUT_RANGE.get(vr as usize) {
+            Some(&(lo, hi)) => lo <= x && x <= hi && !self.warned[g::REAL_INDEX[vr as usize]],
+            None => false,
+        }
     }
 
     /// [`Instance::set_real`] for any call: parameters, out-of-range values, before
