@@ -204,10 +204,13 @@ pub fn torque_vectoring(
     scale: &VectoringScale,
     params: &VectoringParams,
 ) -> L2rRatios {
-    L2rRatios {
-        front: axle_l2r(swa_rad, vx_mps, n_motor_front, scale, params),
-        rear: axle_l2r(swa_rad, vx_mps, n_motor_rear, scale, params),
+    if !params.tv_active || (n_motor_front != 2 && n_motor_rear != 2) {
+        return L2rRatios::EVEN;
     }
+    // [`axle_l2r`] of both axles: the bias is the same for both, computed once
+    let l2r = L2R_EVEN - vectoring_bias(swa_rad, vx_mps, scale, params);
+    let axle = |n: u32| if n == 2 { l2r } else { L2R_EVEN };
+    L2rRatios { front: axle(n_motor_front), rear: axle(n_motor_rear) }
 }
 
 #[cfg(test)]
