@@ -42,13 +42,21 @@ impl Instance {
     pub fn get_real(&mut self, vrs: &[Fmi2ValueReference], out: &mut [f64]) -> R {
         self.prepare_get("fmi2GetReal")?;
         let vars = self.model.as_ref().map_or(&self.vars, |m| &m.vars);
-        for (vr, o) in vrs.iter().zip(out.iter_mut()) {
-            match g::get_real_vr(vars, *vr) {
+        for (&vr, o) in vrs.iter().zip(out.iter_mut()) {
+            match g::get_real_vr(vars, vr) {
                 Some(x) => *o = x,
-                None => return Err(self.error(format_args!("fmi2GetReal: unknown Real value reference {vr}"))),
+                None => return Err(self.unknown_real(vr)),
             }
         }
         Ok(FMI2_OK)
+    }
+
+    /// The error of fmi2GetReal for an unknown value reference, out of the loop (the loop keeps
+    /// nothing on the stack for it).
+    #[cold]
+    #[inline(never)]
+    fn unknown_real(&mut self, vr: Fmi2ValueReference) -> Failed {
+        self.error(format_args!("fmi2GetReal: unknown Real value reference {vr}"))
     }
 
     pub fn get_integer(&mut self, vrs: &[Fmi2ValueReference], out: &mut [Fmi2Integer]) -> R {
@@ -147,7 +155,8 @@ impl Instance {
     }
 
     /// [`Instance::set_real`] for any call: parameters, out-of-range values, before
-    /// initialization.
+    /// initialization. Not inlined: the real-time path stays small.
+    #[inline(never)]
     fn set_real_checked(&mut self, vrs: &[Fmi2ValueReference], vals: &[f64]) -> R {
         let mut status = FMI2_OK;
         let mut slow = false; // some value to clamp, or a warning to clear
