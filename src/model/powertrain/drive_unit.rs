@@ -144,11 +144,18 @@ impl Physics {
     }
 
     /// J·ω' = T_EM − f T_s/i + T_d (N m) at state `x` with wheel speed `w_w`.
+    #[inline]
     fn rotor_net_torque(&self, x: &State, t_s: f64) -> f64 {
-        let dl = self.driveline();
-        if dl.lossless() {
+        if self.eta == 1.0 && self.drag == 0.0 {
             return x[0] - transmission::input_torque(self.ratio, t_s);
         }
+        self.rotor_net_torque_lossy(x, t_s)
+    }
+
+    // out of line: the report's lossless transmission never takes it
+    #[inline(never)]
+    fn rotor_net_torque_lossy(&self, x: &State, t_s: f64) -> f64 {
+        let dl = self.driveline();
         x[0] - dl.flow_factor(t_s, x[1]) * transmission::input_torque(self.ratio, t_s) - dl.rotor_drag(x[1])
     }
 
@@ -262,15 +269,22 @@ impl DriveUnit {
             }
             &self.other
         };
-        let dl = self.physics.driveline();
-        if dl.lossless() {
-            self.x = d[0].apply(&self.x, self.cmd, w_w);
+        let p = &self.physics;
+        self.x = if p.eta == 1.0 && p.drag == 0.0 {
+            d[0].apply(&self.x, self.cmd, w_w)
         } else {
-            // the direction of flow and the drag at the segment's start, held over it
-            let t_s = self.physics.shaft_torque(&self.x, w_w);
-            let k = if t_s * self.x[1] >= 0.0 { 0 } else { 1 };
-            self.x = d[k].apply_drag(&self.x, self.cmd, w_w, -dl.rotor_drag(self.x[1]));
-        }
+            Self::lossy_step(p, d, &self.x, self.cmd, w_w)
+        };
+    }
+
+    /// One segment with a lossy transmission: the direction of flow and the drag at the
+    /// segment's start, held over it.
+    // out of line: the report's lossless transmission never takes it
+    #[inline(never)]
+    fn lossy_step(p: &Physics, d: &[Discrete; 2], x: &State, cmd: f64, w_w: f64) -> State {
+        let t_s = p.shaft_torque(x, w_w);
+        let k = if t_s * x[1] >= 0.0 { 0 } else { 1 };
+        d[k].apply_drag(x, cmd, w_w, -p.driveline().rotor_drag(x[1]))
     }
 
     /// Rotor torque (N m) and speed (rad/s).

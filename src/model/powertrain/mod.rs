@@ -96,6 +96,14 @@ fn mechanical_shares(map: &LossMap, m: &MotorParams, w: f64, p_motoring: f64, p_
     }
 }
 
+/// The wheel-side torques (forward, backward) of rotor torques `forward`, −`backward` at rotor
+/// speed `w` through the lossy transmission `dl`.
+// out of line: the report's lossless transmission never takes it
+#[inline(never)]
+fn wheel_torques_through(dl: &transmission::Driveline, forward: f64, backward: f64, w: f64) -> (f64, f64) {
+    (dl.shaft_torque_for(forward, w), dl.shaft_torque_for(-backward, w))
+}
+
 fn pair(w: &[f64; 4], axle: usize) -> [f64; 2] {
     [w[2 * axle], w[2 * axle + 1]]
 }
@@ -264,7 +272,11 @@ impl Powertrain {
             // backward; at the wheel after the transmission's losses
             let forward = if w >= 0.0 { motoring } else { generating };
             let backward = if w <= 0.0 { motoring } else { generating };
-            (dl.shaft_torque_for(forward, w), dl.shaft_torque_for(-backward, w))
+            if self.driveline_lossy {
+                wheel_torques_through(&dl, forward, backward, w)
+            } else {
+                (forward * dl.ratio, -backward * dl.ratio)
+            }
         };
         match a {
             Axle::Unpowered => (0.0, 0.0),
@@ -273,6 +285,16 @@ impl Powertrain {
                 let (l, r) = (unit(0), unit(1));
                 (2.0 * l.0.min(r.0), 2.0 * l.1.max(r.1))
             }
+        }
+    }
+
+    /// The rotor torque that gives the wheel-side request `t_out` of `unit`, through its
+    /// transmission's losses.
+    fn rotor_torque_for(&self, unit: &DriveUnit, t_out: f64) -> f64 {
+        if self.driveline_lossy {
+            unit.physics.driveline().rotor_torque_for(t_out, unit.speed())
+        } else {
+            transmission::input_torque(unit.physics.ratio, t_out)
         }
     }
 
@@ -297,7 +319,7 @@ impl Powertrain {
         let mut n = 0;
         for (a, axle) in self.axles.iter().enumerate() {
             for (k, unit) in axle.units().iter().enumerate() {
-                let t = unit.physics.driveline().rotor_torque_for(axle.unit_request(k, pair(req, a)), unit.speed());
+                let t = self.rotor_torque_for(unit, axle.unit_request(k, pair(req, a)));
                 t_req[n] = motor::apply(t, unit.speed(), own[n]);
                 p_req[n] = t_req[n] * unit.speed();
                 n += 1;
@@ -323,6 +345,7 @@ impl Powertrain {
             }
         }
         let lim = power_limit::arbitrate(&p_req, n, p_discharge, p_charge, threshold);
+        let driveline_lossy = self.driveline_lossy;
         let mut u = 0;
         for (a, axle) in self.axles.iter_mut().enumerate() {
             let ap = axle_params(p, a);
@@ -332,10 +355,15 @@ impl Powertrain {
             for (k, unit) in axle.units_mut().iter_mut().enumerate() {
                 let m = &derated(&ap.motor, derate[slots[k]]);
                 let w = unit.speed();
-                let t_req = unit.physics.driveline().rotor_torque_for(reqs[k], w);
+                let t_req = if driveline_lossy {
+                    unit.physics.driveline().rotor_torque_for(reqs[k], w)
+                } else {
+                    transmission::input_torque(unit.physics.ratio, reqs[k])
+                };
                 // a share that covers the motor's own power with any loss changes nothing
-                let covered = lim.motoring[u] >= m.p_max + map.max_loss_w(scale) && lim.generating[u] >= m.p_max;
-                let (pm, pg) = if map.is_empty() || covered {
+                let covered =
+                    |map: &LossMap| lim.motoring[u] >= m.p_max + map.max_loss_w(scale) && lim.generating[u] >= m.p_max;
+                let (pm, pg) = if map.is_empty() || covered(map) {
                     (lim.motoring[u], lim.generating[u])
                 } else {
                     mechanical_shares(map, scale, w, lim.motoring[u], lim.generating[u])
