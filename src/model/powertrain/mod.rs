@@ -56,6 +56,8 @@ pub struct Powertrain {
     loss_energy: f64,
     /// W, all losses at the state and the wheel speeds of the last segment's end
     loss_now: f64,
+    /// the wheel speeds `loss_now` is for (NaN: none)
+    loss_speed: [f64; 4],
 }
 
 /// Output slot (positions F R FL FR RL RR) of unit `k` of axle `a`.
@@ -136,6 +138,7 @@ impl Powertrain {
             unit_loss: [0.0; MAX_UNITS],
             loss_energy: 0.0,
             loss_now: 0.0,
+            loss_speed: *wheel_speed,
         };
         pt.refresh();
         pt.loss_now = pt.total_loss(wheel_speed);
@@ -399,6 +402,7 @@ impl Powertrain {
             let l1 = self.total_loss(wheel_speed);
             self.loss_energy += 0.5 * (self.loss_now + l1) * h;
             self.loss_now = l1;
+            self.loss_speed = *wheel_speed;
         }
     }
 
@@ -438,7 +442,6 @@ impl Powertrain {
             out.motor_power_loss = [0.0; 6];
         }
         out.body_torque = 0.0;
-        let mut driveline_loss = 0.0;
         let mut n = 0;
         for (a, axle) in self.axles.iter().enumerate() {
             let w = pair(wheel_speed, a);
@@ -453,15 +456,18 @@ impl Powertrain {
                     out.motor_power_loss[slot] = self.unit_loss[n];
                 }
                 n += 1;
-                let w_unit = axle.unit_wheel_speed(k, w);
-                if self.driveline_lossy {
-                    driveline_loss += unit.physics.driveline_loss(&unit.x, w_unit);
-                }
-                out.body_torque += unit.physics.body_torque(&unit.x, w_unit);
+                out.body_torque += unit.physics.body_torque(&unit.x, axle.unit_wheel_speed(k, w));
             }
         }
         out.battery_power = self.power_now;
-        out.power_loss = if self.lossy { out.motor_power_loss.iter().sum() } else { 0.0 } + driveline_loss;
+        // the losses of the last segment's end, unless the host has set other wheel speeds since
+        out.power_loss = if !self.has_losses() {
+            0.0
+        } else if *wheel_speed == self.loss_speed {
+            self.loss_now
+        } else {
+            self.total_loss(wheel_speed)
+        };
         out.battery_energy = self.energy;
         out.loss_energy = self.loss_energy;
         let t = self.battery.terminal(out.battery_power);
@@ -505,6 +511,7 @@ impl Snapshot for Powertrain {
         self.energy = r.f64()?;
         self.loss_energy = r.f64()?;
         self.loss_now = r.f64()?;
+        self.loss_speed = [f64::NAN; 4];
         self.battery.restore(r)?;
         self.refresh();
         Ok(())
