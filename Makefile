@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 FMU := target/fmu/EvPropulsion.fmu
 
-.PHONY: all setup sysdeps venv fmu demo campaign test test-rust test-py memcheck maps docs clippy fmt clean bench bench-reference bench-cosim
+.PHONY: all setup sysdeps venv fmu demo cycles campaign test test-rust test-py memcheck maps docs clippy fmt clean bench bench-reference bench-cosim
 
 all: fmu
 
@@ -81,6 +81,11 @@ memcheck: sysdeps venv fmu
 # The Python programs are modules of the package cosim/, run from the repository root.
 demo: venv fmu
 	$(PY) -m cosim.demo
+
+# The drive cycles whole (EPA UDDS and HWFET, cosim/maneuvers/c*.toml; `make demo` runs the UDDS's
+# first 505 s): energy figures printed, out/cycles/<case>.png and .json (README, "Drive cycles").
+cycles: venv fmu
+	$(PY) -m cosim.cycle
 
 # A campaign (README, "Campaigns"): the runs of CAMPAIGN on Dask, a LocalCluster of WORKERS processes
 # (default: the CPU count) or the workers of the scheduler SCHEDULER=tcp://host:8786; writes

@@ -23,10 +23,18 @@ What this wrapper adds to the third-party model, and why:
       with theta = atan(grade). They act at the centre of gravity, so they pitch nothing
       directly; the pitch (and the load on each axle) follows from the tyre forces that balance
       them, as on a real slope. The normal loads are not reduced by cos(theta) (1.1 % at 15 %).
-      Defaults: c_d A = 0.30 * 2.2 m^2 (a BMW 320i class saloon), rho 1.2 kg/m^3, c_rr 0.010;
+      Defaults: c_d A = 0.30 * 2.2 m^2 (a BMW 320i class saloon), rho 1.2 kg/m^3, c_rr 0.010 (a
+      maneuver's `[road_load]` table sets them: cosim/maneuver.py). The force is evaluated once
+      per exchange step at its start and held over it, in the Python and the compiled path alike
+      (`road_load_forces`; the loop records its parts as the columns F_grade, F_aero, F_roll);
     * the kinematic branch (|vx| < 0.1 m/s, no tyre forces) would ignore the wheel torques, so
       there the wrapper feeds the equivalent acceleration (sum T_i / R_w + F) / (m + 4 I_y_w / R_w^2)
-      and lets the wheels roll with the car (omega = vx / R_w).
+      and lets the wheels roll with the car (omega = vx / R_w);
+    * standing (a step that starts in the kinematic branch): nothing holds the car sideways there
+      (no tyre forces), and the lateral velocities of the body and the unsprung masses drift (at a
+      stop of a drive cycle, metres per second after half a minute, and the car would leave the
+      stop sliding); at the start of such a step the wrapper sets them and the yaw rate to the
+      kinematic model's (`Chassis._hold_sideways`: 0 with the wheels straight).
 - **Steering.** The road-wheel angle state x[2] is set directly, at the start of each step, to
   SWA / steering_ratio, clamped to the parameter set's steering limits (the steering-rate input
   is 0, so the model's steering-rate limit does not apply).
@@ -40,7 +48,8 @@ What this wrapper adds to the third-party model, and why:
   -K_x R_w^2 / (I_y_w u) (K_x the tyre's slip stiffness, u the wheel's ground speed), about
   -4200/u s^-1 for parameter set 2 at mu = 1. `substeps="auto"` (default) takes, per exchange
   step, the smallest count that keeps |lambda| h_sub <= 2 (RK4 is stable to 2.78), at least 1:
-  10 at 0.5 m/s, 1 above about 2 m/s. An integer fixes the count.
+  10 at 0.5 m/s, 1 above about 2 m/s; 1 while the whole step stays in the kinematic branch
+  (|vx| < 0.1 m/s at both ends: no tyre forces, nothing stiff). An integer fixes the count.
 - **Speed.** The substeps of one exchange step run in one call of `_substeps` compiled by numba
   (`compiled_function`): `mb_rhs`, `_tyre` and `_rk4` are compiled into it as they are written
   here (numba's `register_jitable`: the Python functions stay what they are, the compiled ones
@@ -638,14 +647,20 @@ class Chassis:
         r = self.road
         return (r.mu_at(s + a, True), r.mu_at(s + a, False), r.mu_at(s - b, True), r.mu_at(s - b, False))
 
-    def external_force(self, vx, grade):
+    def road_load_forces(self, vx, grade):
+        """(gradient, aerodynamic drag, rolling resistance) in N along the body's x axis at the
+        speed vx (m/s) and the gradient (rise/run): the three terms of the module doc's F."""
         theta = math.atan(grade)
         m = self._P.m
         return (
-            -m * G * math.sin(theta)
-            - 0.5 * self.rho * self.cda * vx * abs(vx)
-            - self.c_rr * m * G * math.cos(theta) * math.tanh(vx / 0.1)
+            -m * G * math.sin(theta),
+            -0.5 * self.rho * self.cda * vx * abs(vx),
+            -self.c_rr * m * G * math.cos(theta) * math.tanh(vx / 0.1),
         )
+
+    def external_force(self, vx, grade):
+        f_grade, f_aero, f_roll = self.road_load_forces(vx, grade)
+        return f_grade + f_aero + f_roll
 
     def _n_substeps(self, dt, mu):
         if isinstance(self.substeps, int):
@@ -670,9 +685,19 @@ class Chassis:
         x = self.x
         x[2] = -delta  # ISO -> CommonRoad (SAE-like)
         T = tuple(map(float, torques))
+        if abs(x[3]) < 0.1:
+            self._hold_sideways(x)
         mu = self.mu_under_wheels()
         F = self.external_force(x[3], self.road.grade_at(self.s))
         n = self._n_substeps(dt, mu)
+        if n > 1 and not isinstance(self.substeps, int) and abs(x[3]) < 0.099:
+            # standing (or creeping): the kinematic branch has no tyre forces, hence nothing stiff,
+            # and with the inputs held its acceleration is constant; when the whole step stays in
+            # it (|vx| < 0.1 m/s at both ends), one RK4 step does (a stop of a drive cycle costs
+            # no more than cruising)
+            acc = (sum(T) / P.R_w + F) / (P.m + 4 * P.I_y_w / P.R_w**2)
+            if abs(x[3] + acc * dt) < 0.099:
+                n = 1
         self.last_substeps = n
         h = dt / n
         vx0 = x[3]
@@ -698,6 +723,19 @@ class Chassis:
             raise SpinOut(self.t, self.status, self.state)
         self.state = self._state()
         return self.state
+
+    def _hold_sideways(self, x):
+        """Standing (the kinematic branch, |vx| < 0.1 m/s): no tyre forces hold the body and the
+        unsprung masses sideways there, and their lateral velocities drift (0.2 m/s^2 while the
+        car stands at a UDDS stop: after 30 s it would leave the stop sliding sideways at 6 m/s).
+        Set them, and the yaw rate, to the kinematic model's: yaw rate vx cos(beta) tan(delta) / L,
+        lateral velocity vx sin(beta) at the centre of gravity, plus a r and - b r at the axles."""
+        P = self._P
+        lwb = P.a + P.b
+        beta = math.atan(math.tan(x[2]) * P.b / lwb)
+        r = x[3] * math.cos(beta) * math.tan(x[2]) / lwb
+        vy = x[3] * math.sin(beta)
+        x[5], x[10], x[15], x[20] = r, vy, vy + P.a * r, vy - P.b * r
 
     # -- outputs ---------------------------------------------------------------------------------
 

@@ -1,8 +1,10 @@
 """`make demo` (`python -m cosim.demo` from the repository root): the report's section-5 maneuvers
-(5.1.1 main control unit, 5.2 complete vehicle) run through the packaged EvPropulsion FMU in closed
-loop with the third-party CommonRoad multi-body chassis (cosim/chassis.py, fmpy FMU2Slave at 1 ms),
-one data file per case in cosim/maneuvers/ (full durations; `make test` runs their [short] variants
-with assertions).
+(5.1.1 main control unit, 5.2 complete vehicle), the cases beyond the report and the drive cycles
+run through the packaged EvPropulsion FMU in closed loop with the third-party CommonRoad multi-body
+chassis (cosim/chassis.py, fmpy FMU2Slave at 1 ms), one data file per case in cosim/maneuvers/
+(full durations, except a case's [demo] variant where it has one: the UDDS's first 505 s, its
+FTP "transient" phase, while `python -m cosim.cycle` runs the whole cycle; `make test` runs their
+[short] variants with assertions).
 
 Prints a table (case, metric, the two runs of the case, the report's value where it gives one),
 writes one PNG per case in the style of the report's figures (wheel torques, slips, wheel and
@@ -60,6 +62,7 @@ def metrics(case, runs):
                 vals.append(fmt.format(f(runs[n])))
             except Exception:
                 vals.append("-")
+        vals += [""] * (2 - len(vals))  # a case with one run (a drive cycle)
         rows.append((label, *vals))
 
     def pair(label, a, b, f, fmt="{:.1f}"):
@@ -170,6 +173,11 @@ def plot_case(case, runs, path):
     man = runs[names[0]].maneuver
     if kind in ("brake", "acc"):
         plot_braking(kind, runs, man, path)
+        return
+    if kind == "cycle":
+        from .cycle import plot_cycle
+
+        plot_cycle(runs, path)
         return
     if kind == "traction":
         fig, ax = plt.subplots(1, 1, figsize=(9, 5.5))
@@ -330,11 +338,11 @@ def main(argv=None):
         print(f"\r[{'#' * k}{'.' * (n - k)}] {done}/{total} {el:5.0f} s  {label:<55}", end="", flush=True)
 
     print(f"EvPropulsion demo: {len(files)} cases (report section 5 and beyond), FMU + CommonRoad chassis at 1 ms")
-    results = run_cases(files, args.fmu, short=args.short, workers=args.workers, progress=progress)
+    results = run_cases(files, args.fmu, short=args.short, workers=args.workers, progress=progress, demo=True)
     print()
     cases, table = {}, []
     for f in files:
-        man = next(iter(load_maneuver(f, short=args.short).values()))
+        man = next(iter(load_maneuver(f, short=args.short, demo=True).values()))
         runs = {run: r for (c, run), r in results.items() if c == f.stem}
         cases[f.stem] = (man, runs)
         names = list(runs)

@@ -60,7 +60,11 @@ CHASSIS_COLS = (
     + [f"brake.{p}" for p in WHEELS]
     + ["pedal", "swa", "substeps"]
     + ["brake_pedal", "adas_accel", "lead_x", "lead_v", "gap"]  # the FMU's brake pedal; ACC following
+    # the road loads acting over the step that starts at the row's time (N, along x)
+    + ["F_grade", "F_aero", "F_roll"]
 )
+# recorded too in a run with a speed trace: the speed-following driver's target (m/s)
+TRACE_COLS = ["v_ref"]
 FMU_INPUTS = ["Driver.GasPedal", "Driver.SteeringWheelAngle", "Vehicle.vx", "Vehicle.YawRate"] + [
     f"PT.W{p}.rotv" for p in WHEELS
 ]
@@ -159,18 +163,26 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
     progress(frac) is called every 0.5 s of simulated time."""
     wall0 = time.perf_counter()
     dt, n = man.dt, man.n_steps
+    rl = man.road_load
     chassis = Chassis(
         parameter_set=man.parameter_set,
         road=man.road,
         steering_ratio=man.steering_ratio,
         v0=man.v0,
         substeps=substeps,
+        cda=rl["cda"],
+        rho=rl["rho"],
+        c_rr=rl["c_rr"],
     )
     var = fmu.var
     unknown = [k for k in man.fmu if k not in var]
     if unknown:
         raise KeyError(f"{man.case}: unknown FMU variables {unknown}")
     out_names = [nm for nm in FMU_OUTPUTS if nm in var]
+    if man.speed_trace is not None:
+        # a drive cycle: every battery output and every power loss the FMU has, for the energy split
+        energy = [nm for nm in var if nm.startswith("Battery.") or nm.endswith("PowerLoss")]
+        out_names += [nm for nm in energy if var[nm].causality == "output" and nm not in out_names]
     s = FMU2Slave(
         guid=fmu.md.guid,
         unzipDirectory=fmu.unzip_dir,
@@ -187,7 +199,7 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
         start.update({k: v for k, v in chassis.fmu_inputs().items() if k in var})
         start["Driver.GasPedal"] = man.pedal(0.0)
         start["Driver.SteeringWheelAngle"] = man.steering(0.0)
-        if man.brake_pedal is not None or man.acc is not None:
+        if man.brake_pedal is not None or man.acc is not None or man.speed_trace is not None:
             missing = [nm for nm in ("Driver.BrakePedal", "ADAS.Active", "ADAS.AccelRequest") if nm not in var]
             if missing:
                 raise KeyError(f"{man.case}: the FMU has no {missing} (brake pedal, ACC)")
@@ -212,7 +224,7 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
         has_vy = "Vehicle.vy" in in_names
         # the brake pedal and the ACC's request, where the maneuver has them
         i_bp = i_acc = None
-        if man.brake_pedal is not None:
+        if man.brake_pedal is not None or man.speed_trace is not None:
             i_bp = len(in_names)
             in_names.append("Driver.BrakePedal")
         if man.acc is not None:
@@ -232,8 +244,9 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
         a_in_vr, a_in_val = ctypes.addressof(in_vr), ctypes.addressof(in_val)
         a_out_vr, a_out_val = ctypes.addressof(out_vr), ctypes.addressof(out_val)
 
-        cols = {nm: i for i, nm in enumerate(CHASSIS_COLS + out_names)}
-        nc = len(CHASSIS_COLS)
+        chassis_cols = CHASSIS_COLS + (TRACE_COLS if man.speed_trace is not None else [])
+        cols = {nm: i for i, nm in enumerate(chassis_cols + out_names)}
+        nc = len(chassis_cols)
         data = np.full((n + 1, len(cols)), np.nan)
         i_trq = [cols[f"PT.W{p}.Trq_Drive"] - nc for p in WHEELS]
         i_fric = [cols[f"Brake.W{p}.Trq_Req"] - nc for p in WHEELS] if f"Brake.W{WHEELS[0]}.Trq_Req" in cols else None
@@ -252,11 +265,19 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
             lv = np.asarray(lead_vs)
             lead_xs = (acc["gap0"] + np.concatenate(([0.0], np.cumsum(0.5 * (lv[1:] + lv[:-1]) * dt)))).tolist()
         extra = [0.0, 0.0, 0.0, 0.0, 0.0]  # brake pedal, ACC request, lead x, lead v, gap (0 without ACC)
+        # the speed-following driver (cosim/driver.py), updated every driver.dt
+        follower = _follower(man, fmu, chassis) if man.speed_trace is not None else None
+        if follower is not None:
+            n_drv = max(1, round(follower.dt / dt))
+            i_avail = (cols["MCU.TorqueAvailPropulsion"] - nc, cols["MCU.TorqueAvailRegen"] - nc)
+            gas = bp = 0.0
 
         def record(k, st, pedal, swa, brake, nsub):
+            loads = chassis.road_load_forces(st.vx, st.grade)
+            v_ref = (follower.target(k * dt),) if follower is not None else ()
             data[k, :nc] = (
                 st.vx, st.vy, st.yaw_rate, st.yaw, st.x, st.y, st.s, st.steer, st.ax, st.grade,
-                *st.wheel_speed, *st.slip, *st.mu, *brake, pedal, swa, nsub, *extra,
+                *st.wheel_speed, *st.slip, *st.mu, *brake, pedal, swa, nsub, *extra, *loads, *v_ref,
             )  # fmt: skip
 
         s.fmi2GetReal(comp, out_vr, n_out, out_val)  # (fmpy's: raises on an error status)
@@ -276,7 +297,13 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
             in_val[4], in_val[5], in_val[6], in_val[7] = st.wheel_speed
             if has_vy:
                 in_val[8] = st.vy
-            if i_bp is not None:
+            if follower is not None:
+                if k % n_drv == 0:
+                    gas, bp = follower.update(t, st.vx, out_val[i_avail[0]], out_val[i_avail[1]])
+                pedal = pedals[k] = gas
+                in_val[0] = pedal
+                in_val[i_bp] = extra[0] = bp
+            elif i_bp is not None:
                 bp = brake_pedals[k] if st.vx > man.brake_pedal_release_below else 0.0
                 in_val[i_bp] = extra[0] = bp
             if acc is not None:
@@ -322,6 +349,8 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
             if progress is not None and (k + 1) % 500 == 0:
                 progress((k + 1) / n)
         else:
+            if follower is not None:
+                pedals[n] = gas
             record(n, st, pedals[n], swas[n], brake, chassis.last_substeps)
         if status == "ok":
             last = n
@@ -347,25 +376,53 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
     )
 
 
+_THROTTLE_MAPS = {}  # (fmu path, layout, start values) -> ThrottleMap, once per process
+
+
+def _follower(man, fmu, chassis):
+    """The SpeedFollower of a maneuver with a [speed_trace]: the throttle map read from the FMU
+    with the run's layout and [fmu] table, the chassis' mass and inertias, the FMU's
+    Brake.MaxDecel and PedalDeadBandLimit."""
+    from .driver import SpeedFollower, ThrottleMap, fmu_parameter_values, rotating_mass
+
+    key = (fmu.path, man.layout, tuple(sorted((k, repr(v)) for k, v in man.fmu.items())))
+    if key not in _THROTTLE_MAPS:
+        _THROTTLE_MAPS[key] = ThrottleMap.from_fmu(fmu, man.layout, start={**chassis.fmu_parameters(), **man.fmu})
+    values = fmu_parameter_values(man.layout, man.fmu)
+    p = chassis.params
+    return SpeedFollower(
+        man.speed_trace,
+        _THROTTLE_MAPS[key],
+        m=p.m,
+        m_eff=p.m + rotating_mass(values, p.R_w, p.I_y_w),
+        wheel_radius=p.R_w,
+        max_decel=values["Brake.MaxDecel"],
+        road_load=man.road_load,
+        pedal_dead_band=values["PedalDeadBandLimit"],
+        **man.driver,
+    )
+
+
 # ----------------------------------------------------------------------------------------- many runs
 
 _WORKER_FMU = {}  # per worker process: fmu path -> FmuHandle (extracted once per process)
 
 
 def _run_one(task):
-    path, run, short, fmu_path, unzip_dir = task
+    path, run, short, fmu_path, unzip_dir, demo = task
     from .maneuver import load_maneuver
 
     fmu = _WORKER_FMU.get(fmu_path)
     if fmu is None:
         fmu = _WORKER_FMU[fmu_path] = FmuHandle(fmu_path, unzip_dir)
-    man = load_maneuver(path, short=short)[run]
+    man = load_maneuver(path, short=short, demo=demo)[run]
     return run_maneuver(man, fmu)
 
 
-def run_cases(paths, fmu_path, short=False, workers=None, progress=None):
+def run_cases(paths, fmu_path, short=False, workers=None, progress=None, demo=False):
     """Runs every run of every maneuver file in `paths`, on `workers` processes (default: the
-    CPU count, at most 2 here), and returns {(case, run): Result} in file order.
+    CPU count, at most 2 here), and returns {(case, run): Result} in file order (short, demo: the
+    files' [short] or [demo] variants, cosim/maneuver.py). The longest runs start first.
     progress(done, total, label) is called as runs finish."""
     import concurrent.futures as cf
     import multiprocessing as mp
@@ -377,8 +434,12 @@ def run_cases(paths, fmu_path, short=False, workers=None, progress=None):
     compiled_function()  # compiled (or loaded from the cache) once, here: forked workers inherit it
     tasks = []
     for p in paths:
-        for run in load_maneuver(p, short=short):
-            tasks.append((str(p), run, short, str(fmu_path), handle.unzip_dir))
+        for run, man in load_maneuver(p, short=short, demo=demo).items():
+            tasks.append((str(p), run, short, str(fmu_path), handle.unzip_dir, demo, man.duration))
+    order = [(pathlib_stem(t[0]), t[1]) for t in tasks]
+    # the longest first (a drive cycle takes minutes, the rest seconds: started last, it would run
+    # alone at the end), in file order among equals
+    tasks = [t[:6] for t in sorted(tasks, key=lambda t: -t[6])]
     workers = workers or min(2, os.cpu_count() or 1)
     results = {}
     done = 0
@@ -400,7 +461,6 @@ def run_cases(paths, fmu_path, short=False, workers=None, progress=None):
                 done += 1
                 if progress:
                     progress(done, len(tasks), f"{r.case}:{r.run}")
-    order = [(pathlib_stem(t[0]), t[1]) for t in tasks]
     return {k: results[k] for k in order}
 
 

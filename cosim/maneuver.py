@@ -1,6 +1,7 @@
 """Maneuvers as data: one TOML file per report case in cosim/maneuvers/.
 
-A file (every key but `title`, `layout`, `duration` and `pedal` optional):
+A file (every key but `title`, `layout`, `duration` and `pedal` optional; with a [speed_trace],
+`duration` and `pedal` are optional too):
 
     title = "..."                    # one line
     report = "5.2.3.1, figures 56-60"
@@ -52,6 +53,17 @@ A file (every key but `title`, `layout`, `duration` and `pedal` optional):
     [[road.patches]]
     s_start = 30.0; s_end = 80.0; track = "left"; mu = 0.1
 
+    [road_load]                       # the chassis wrapper's road loads (cosim/chassis.py; the
+    drag_area_m2 = 0.66               # CommonRoad model has none): c_d A (m^2), air density
+    air_density = 1.2                 # (kg/m^3), rolling-resistance coefficient; these are the
+    rolling_coefficient = 0.010       # defaults, which every maneuver without the table has
+
+    [speed_trace]                     # a driver follows this speed trace (cosim/driver.py) with
+    file = "udds.csv"                 # the gas and brake pedals instead of [pedal] and
+    t_start = 0.0; t_end = 1369.0     # [brake_pedal]; a file of cosim/cycles/ or a path, cut to
+    kp = 1.5; ki = 0.3                # [t_start, t_end] (optional); duration defaults to its
+                                      # length; the driver's keys: cosim.driver.DRIVER_DEFAULTS
+
     [runs.without]                    # the runs of the case; each is the file with its table
     fmu = { SC_active = false }       # merged over it (nested tables merge, other values replace)
     [runs.with]
@@ -60,6 +72,9 @@ A file (every key but `title`, `layout`, `duration` and `pedal` optional):
     [short]                           # merged over the file for the pytest suite's variant
     duration = 8.0
     runs = ["with"]                   # optional: only these runs in the short variant
+
+    [demo]                            # optional: merged over the file for `make demo` (a long
+    speed_trace = { file = "udds.csv", t_end = 505.0 }  # case's shorter variant there)
 """
 
 from __future__ import annotations
@@ -73,6 +88,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .chassis import Road
+from .driver import DRIVER_DEFAULTS, SpeedTrace, load_trace
 
 # next to this file, in the repository and in the chassis FMU (chassis_fmu.build_chassis_fmu) alike
 MANEUVER_DIR = pathlib.Path(__file__).resolve().parent / "maneuvers"
@@ -158,6 +174,9 @@ class Maneuver:
     brake_pedal: Profile | None = None  # Driver.BrakePedal
     brake_pedal_release_below: float = 0.0  # m/s: the pedal is released below this speed
     acc: dict | None = None  # ACC following (see the module docstring)
+    road_load: dict = field(default_factory=lambda: dict(ROAD_LOAD_DEFAULTS))  # cda, rho, c_rr
+    speed_trace: SpeedTrace | None = None  # the speed-following driver's target
+    driver: dict = field(default_factory=dict)  # its keys (cosim.driver.DRIVER_DEFAULTS)
     raw: dict = field(repr=False, default_factory=dict)
 
     @property
@@ -168,11 +187,17 @@ class Maneuver:
 _KNOWN = {
     "title", "report", "layout", "duration", "v0", "dt", "parameter_set", "steering_ratio", "plot",
     "fmu", "pedal", "steering", "brake", "road", "runs", "short", "notes", "brake_pedal", "acc",
+    "road_load", "speed_trace", "demo",
 }  # fmt: skip
 
+# the chassis' defaults (cosim/chassis.Chassis): a maneuver without [road_load] keeps them
+ROAD_LOAD_DEFAULTS = {"cda": 0.30 * 2.2, "rho": 1.2, "c_rr": 0.010}
+_ROAD_LOAD_KEYS = {"drag_area_m2": "cda", "air_density": "rho", "rolling_coefficient": "c_rr"}
 
-def load_maneuver(path, short=False):
-    """{run name: Maneuver} of a case file (`short`: with its [short] table merged in)."""
+
+def load_maneuver(path, short=False, demo=False):
+    """{run name: Maneuver} of a case file (`short`: with its [short] table merged in; `demo`: with
+    its [demo] table, where it has one: what `make demo` runs of a long case)."""
     path = pathlib.Path(path)
     if not path.is_absolute() and not path.exists():
         path = MANEUVER_DIR / path
@@ -181,7 +206,9 @@ def load_maneuver(path, short=False):
     unknown = set(raw) - _KNOWN
     if unknown:
         raise ValueError(f"{path.name}: unknown keys {sorted(unknown)}")
-    base = {k: v for k, v in raw.items() if k not in ("runs", "short")}
+    base = {k: v for k, v in raw.items() if k not in ("runs", "short", "demo")}
+    if demo and not short and "demo" in raw:
+        base = _merge(base, raw["demo"])
     runs = raw.get("runs") or {"run": {}}
     if short and "short" in raw:
         over = dict(raw["short"])
@@ -199,8 +226,32 @@ def load_maneuver(path, short=False):
     return out
 
 
+def _road_load(r):
+    unknown = set(r) - set(_ROAD_LOAD_KEYS)
+    if unknown:
+        raise ValueError(f"[road_load]: unknown keys {sorted(unknown)}")
+    out = dict(ROAD_LOAD_DEFAULTS)
+    for k, v in r.items():
+        if not (float(v) >= 0.0):
+            raise ValueError(f"[road_load]: {k} must be >= 0, not {v}")
+        out[_ROAD_LOAD_KEYS[k]] = float(v)
+    return out
+
+
+def _speed_trace(st):
+    """(SpeedTrace, driver keys) of a [speed_trace] table."""
+    unknown = set(st) - {"file", "t_start", "t_end", *DRIVER_DEFAULTS}
+    if unknown:
+        raise ValueError(f"[speed_trace]: unknown keys {sorted(unknown)}")
+    trace = load_trace(st["file"])
+    if "t_start" in st or "t_end" in st:
+        trace = trace.segment(st.get("t_start"), st.get("t_end"))
+    return trace, {k: float(v) for k, v in st.items() if k in DRIVER_DEFAULTS}
+
+
 def _build(case, run, d):
-    pedal = d["pedal"]
+    trace, driver = _speed_trace(d["speed_trace"]) if "speed_trace" in d else (None, {})
+    pedal = d.get("pedal", {"t": [0.0], "u": [0.0]}) if trace is not None else d["pedal"]
     st = d.get("steering")
     br = d.get("brake")
     road = d.get("road", {})
@@ -210,8 +261,8 @@ def _build(case, run, d):
         title=d["title"],
         report=d.get("report", ""),
         layout=d["layout"],
-        duration=float(d["duration"]),
-        v0=float(d.get("v0", 0.5)),
+        duration=float(d["duration"]) if "duration" in d or trace is None else trace.duration,
+        v0=float(d.get("v0", 0.5 if trace is None else trace.v[0])),
         dt=float(d.get("dt", 0.001)),
         parameter_set=int(d.get("parameter_set", 2)),
         steering_ratio=float(d.get("steering_ratio", 15.0)),
@@ -225,6 +276,9 @@ def _build(case, run, d):
         brake_pedal=_brake_pedal(d["brake_pedal"]) if "brake_pedal" in d else None,
         brake_pedal_release_below=float(d.get("brake_pedal", {}).get("release_below", 0.0)),
         acc=_acc(d["acc"]) if "acc" in d else None,
+        road_load=_road_load(d.get("road_load", {})),
+        speed_trace=trace,
+        driver=driver,
         raw=d,
     )
 

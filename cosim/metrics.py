@@ -657,6 +657,42 @@ FIGURES = {
 }
 
 
+def _cycle(r, key):
+    from .cycle import analyse
+
+    return analyse(r)[key]
+
+
+FIGURES["cycle"] = [
+    Figure("cycle_distance_km", "distance [km]", lambda r: _cycle(r, "distance_m") / 1e3, "{:.3f}"),
+    Figure("cycle_wh_per_km", "consumption, battery terminals [Wh/km]", lambda r: _cycle(r, "wh_per_km"), "{:.1f}"),
+    Figure(
+        "cycle_recovered_share",
+        "regeneration: energy into / out of the battery",
+        lambda r: _cycle(r, "recovered_share"),
+        "{:.3f}",
+    ),
+    Figure(
+        ("cycle_tracking_rms_mps", "cycle_tracking_max_mps"),
+        "speed error RMS / max [m/s] (EPA: 2 mph = 0.894)",
+        lambda r: (_cycle(r, "tracking_rms_mps"), _cycle(r, "tracking_max_mps")),
+        "{:.3f} / {:.3f}",
+    ),
+    Figure(
+        ("cycle_soc_start", "cycle_soc_end"),
+        "SOC start -> end",
+        lambda r: (_cycle(r, "soc_start"), _cycle(r, "soc_end")),
+        "{:.4f} -> {:.4f}",
+    ),
+    Figure(
+        "cycle_pt_balance_pct",
+        "terminal energy - wheel work - losses [% of terminal]",
+        lambda r: 100 * _cycle(r, "pt_balance_error"),
+        "{:+.3f}",
+    ),
+]
+
+
 def stop_figures(r, v_end=1.0):
     """A brake-to-stop run up to the first sample below v_end (m/s): its time, distance, the energy
     the battery took back, the lowest wheel slip (braking: negative) and the mean regeneration share

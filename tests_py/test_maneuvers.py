@@ -19,6 +19,7 @@ import pytest
 
 from cosim import Chassis, FmuHandle, Road, SpinOut, load_maneuver, maneuver_files, run_cases
 from cosim.chassis import _P, _WheelStopped, compiled_function, mb_rhs
+from cosim.cycle import CYCLE_CASES
 from cosim.loop import on_grid
 from cosim.metrics import (
     EXPECTED_SPIN_OUT,
@@ -245,6 +246,8 @@ def test_profiles_on_the_grid_equal_the_profiles_called_per_step():
     for f in maneuver_files():
         for short in (False, True):
             for m in load_maneuver(f, short=short).values():
+                if m.speed_trace is not None:
+                    continue  # a drive cycle: its driver sets the pedals during the run
                 t = np.arange(m.n_steps + 1) * m.dt
                 for prof in (m.pedal, m.steering, m.brake):
                     want = [prof(k * m.dt) for k in range(m.n_steps + 1)]
@@ -283,7 +286,7 @@ YAW_CASES = (
 def results():
     if not FMU_PATH.is_file():
         pytest.fail(f"{FMU_PATH} does not exist: run `make fmu` first", pytrace=False)
-    own = VEHICLE_AWARE_CASES + YAW_CASES
+    own = VEHICLE_AWARE_CASES + YAW_CASES + CYCLE_CASES  # (the drive cycles: tests_py/test_cycle.py)
     return run_cases([f for f in maneuver_files() if f.stem not in own], FMU_PATH, short=True)
 
 
