@@ -34,7 +34,7 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from .chassis import WHEELS, Chassis, SpinOut, compiled_function
+from .chassis import WHEELS, Chassis, G, SpinOut, compiled_function
 
 # FMU outputs recorded every step (those absent from the FMU are skipped)
 FMU_OUTPUTS = (
@@ -273,11 +273,10 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
             gas = bp = 0.0
 
         def record(k, st, pedal, swa, brake, nsub):
-            loads = chassis.road_load_forces(st.vx, st.grade)
             v_ref = (follower.target(k * dt),) if follower is not None else ()
             data[k, :nc] = (
                 st.vx, st.vy, st.yaw_rate, st.yaw, st.x, st.y, st.s, st.steer, st.ax, st.grade,
-                *st.wheel_speed, *st.slip, *st.mu, *brake, pedal, swa, nsub, *extra, *loads, *v_ref,
+                *st.wheel_speed, *st.slip, *st.mu, *brake, pedal, swa, nsub, *extra, 0.0, 0.0, 0.0, *v_ref,
             )  # fmt: skip
 
         s.fmi2GetReal(comp, out_vr, n_out, out_val)  # (fmpy's: raises on an error status)
@@ -360,6 +359,13 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
     finally:
         s.freeInstance()
     data = data[: last + 1]
+    # the road loads of each step, from the speed and gradient at its start as the chassis takes
+    # them (Chassis.road_load_forces, here for all rows at once: no cost per step)
+    vx, theta = data[:, cols["vx"]], np.arctan(data[:, cols["grade"]])
+    m = chassis._P.m
+    data[:, cols["F_grade"]] = -m * G * np.sin(theta)
+    data[:, cols["F_aero"]] = -0.5 * chassis.rho * chassis.cda * vx * np.abs(vx)
+    data[:, cols["F_roll"]] = -chassis.c_rr * m * G * np.cos(theta) * np.tanh(vx / 0.1)
     if progress is not None:
         progress(1.0)
     return Result(

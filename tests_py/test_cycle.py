@@ -151,6 +151,12 @@ def test_cycle_energy_balance_within_1_percent(cycles, case):
     assert f["battery_terminal_trapz_j"] == pytest.approx(f["battery_terminal_j"], rel=1e-3)
     assert abs(f["road_balance_error"]) < 0.02, f
     assert f["aero_j"] < 0 and f["rolling_j"] < 0 and f["friction_brake_j"] <= 0 and f["pt_loss_j"] > 0
+    # the recorded road loads are the chassis' at each row's speed (what it applied over the step)
+    r = cycles[case]
+    c = Chassis(cda=0.62, rho=1.2, c_rr=0.010)
+    for k in range(0, len(r.t), 9973):
+        want = c.road_load_forces(r["vx"][k], r["grade"][k])
+        assert [r["F_grade"][k], r["F_aero"][k], r["F_roll"][k]] == pytest.approx(want, rel=1e-12, abs=1e-12)
 
 
 @pytest.mark.parametrize("case", CYCLE_CASES)
