@@ -23,7 +23,9 @@ Energies (J, over the run; the trapezoid of the 1 ms samples unless said otherwi
   gives terminal + internal).
 - `wheel_j`: the drive torques' work at the wheels, sum_i T_i omega_i (the torque of each 1 ms
   step times the mean wheel speed over it, as the chassis applies it).
-- `pt_loss_j`: `PT.PowerLoss` (motors and inverters, their loss maps); `other_loss_j`: every
+- `pt_loss_j`: `PT.PowerLoss` (motors and inverters from their loss maps, transmissions and their
+  drag), split into `motor_loss_j` (the sum of `PT.Motor.<pos>.PowerLoss`) and `driveline_loss_j`
+  (the rest); `other_loss_j`: every
   other `*PowerLoss` output the FMU has besides the battery's and the per-motor ones (0 where it
   has none).
 - `friction_brake_j`, `aero_j`, `rolling_j`, `grade_j` (negative: taken from the car): the friction
@@ -196,6 +198,7 @@ def analyse(r):
         "wheel_out_j": float(np.maximum(p_wheel, 0.0).sum() * dt),
         "wheel_in_j": float(-np.minimum(p_wheel, 0.0).sum() * dt),
         "pt_loss_j": _trapz(r["PT.PowerLoss"], dt) if "PT.PowerLoss" in r else 0.0,
+        "motor_loss_j": sum(_trapz(r[c], dt) for c in r.cols if c.startswith("PT.Motor.") and c.endswith("PowerLoss")),
         "other_loss_j": sum(_trapz(r[c], dt) for c in other),
         "other_loss_outputs": ", ".join(other),
         "friction_brake_j": float((B * w_mid).sum() * dt),
@@ -208,6 +211,8 @@ def analyse(r):
         "soc_end": float(r["Battery.SOC"][-1]) if "Battery.SOC" in r else float("nan"),
     }
     o = out
+    # PT.PowerLoss is the motors' and inverters' plus the transmissions' (gear and drag)
+    o["driveline_loss_j"] = o["pt_loss_j"] - o["motor_loss_j"]
     o["wh_per_km"] = e_term / 3600.0 / (dist / 1000.0) if dist > 0 else float("nan")
     o["recovered_share"] = o["battery_in_j"] / o["battery_out_j"] if o["battery_out_j"] > 0 else float("nan")
     o["pt_balance_error"] = (e_term - o["wheel_j"] - o["pt_loss_j"] - o["other_loss_j"] - o["rotor_kinetic_j"]) / e_term
@@ -245,7 +250,8 @@ ROWS = (
      lambda f: f"{f['tracking_rms_mps']:.3f} / {f['tracking_max_mps']:.3f}"),
     ("speed off the schedule's +-1 s band, max [m/s]", lambda f: f"{f['tracking_max_1s_mps']:.3f}"),
     ("wheel work out / in [kWh]", lambda f: f"{f['wheel_out_j'] / 3.6e6:.3f} / {f['wheel_in_j'] / 3.6e6:.3f}"),
-    ("motor + inverter loss (PT.PowerLoss) [kWh]", lambda f: f"{f['pt_loss_j'] / 3.6e6:.3f}"),
+    ("powertrain loss (PT.PowerLoss): motors + inverters / transmissions [kWh]",
+     lambda f: f"{f['pt_loss_j'] / 3.6e6:.3f}: {f['motor_loss_j'] / 3.6e6:.3f} / {f['driveline_loss_j'] / 3.6e6:.3f}"),
     ("battery internal loss [kWh]", lambda f: f"{f['battery_internal_loss_j'] / 3.6e6:.3f}"),
     ("friction brakes / aero / rolling [kWh]", lambda f: "{:.3f} / {:.3f} / {:.3f}".format(
         -f["friction_brake_j"] / 3.6e6, -f["aero_j"] / 3.6e6, -f["rolling_j"] / 3.6e6)),
@@ -345,7 +351,11 @@ def main(argv=None):
     ap.add_argument("--out", default=str(ROOT / "out" / "cycles"))
     ap.add_argument("--short", action="store_true", help="the [short] segments (as the tests)")
     ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--no-fastsim", action="store_true", help="skip the FASTSim 3 comparison")
     args = ap.parse_args(argv)
+    from . import fastsim_compare
+
+    tables = []
     if not pathlib.Path(args.fmu).is_file():
         sys.exit(f"{args.fmu} not found: run `make fmu` first")
     out = pathlib.Path(args.out)
@@ -360,9 +370,21 @@ def main(argv=None):
         for label, text in table_rows(f):
             print(f"  {label:<52} {text}")
         plot_cycle({run: r}, out / f"{case}.png")
-        d = {**f, "vehicle": vehicle_summary(r.maneuver), "wall_time_s": r.wall_time}
+        summary = vehicle_summary(r.maneuver)
+        d = {**f, "vehicle": summary, "wall_time_s": r.wall_time}
         (out / f"{case}.json").write_text(json.dumps(d, indent=1))
-    print(f"\n{len(results)} runs in {wall:.0f} s wall; PNG and JSON files in {out}/")
+        trace = r.maneuver.speed_trace
+        if not args.no_fastsim and trace.v[0] > 0.1:
+            print(f"\n(no FASTSim comparison: the trace starts at {trace.v[0]:.1f} m/s, FASTSim's car at rest)")
+        elif not args.no_fastsim:
+            tables.append(fastsim_compare.markdown(case, fastsim_compare.compare(f, summary, trace.t, trace.v)))
+            print("\n" + tables[-1])
+    if tables:
+        (out / "fastsim.md").write_text(
+            "FMU + CommonRoad chassis against FASTSim 3.1 on the same car and trace (`python -m cosim.cycle`;"
+            " cosim/fastsim_compare.py says how the car is given to FASTSim)\n\n" + "\n\n".join(tables) + "\n"
+        )
+    print(f"\n{len(results)} runs in {wall:.0f} s wall; PNG, JSON and fastsim.md files in {out}/")
 
 
 if __name__ == "__main__":
