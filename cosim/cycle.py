@@ -323,7 +323,7 @@ def plot_cycle(runs, path):
         c0 = np.concatenate(([0.0], np.cumsum((T * wm).sum(axis=1) * dt))) / 3.6e6
         ax.plot(t, r["Battery.Energy"] / 3.6e6, "k", lw=1.0, label="battery terminals (Battery.Energy)")
         ax.plot(t, c0, "b", lw=0.9, label="wheels (drive torque x wheel speed)")
-        ax.plot(t, cum(r["PT.PowerLoss"]), "m", lw=0.9, label="motors + inverters (PT.PowerLoss)")
+        ax.plot(t, cum(r["PT.PowerLoss"]), "m", lw=0.9, label="powertrain losses (PT.PowerLoss)")
         ax.plot(t, cum(r["Battery.PowerLoss"]), "c", lw=0.9, label="battery internal (Battery.PowerLoss)")
         ax.plot(t, np.concatenate(([0.0], np.cumsum(-r["F_aero"][:-1] * ds))) / 3.6e6, "g", lw=0.9, label="aero")
         ax.plot(t, np.concatenate(([0.0], np.cumsum(-r["F_roll"][:-1] * ds))) / 3.6e6, "y", lw=0.9, label="rolling")
