@@ -71,7 +71,7 @@ impl Physics {
 
     /// The unit's transmission with its losses.
     pub fn driveline(&self) -> Driveline {
-        Driveline { ratio: self.ratio, eta: self.eta, drag: self.drag }
+        Driveline::new(self.ratio, self.eta, self.drag)
     }
 
     /// Continuous-time matrices (A, B) with power flowing to the wheel.
@@ -145,23 +145,22 @@ impl Physics {
 
     /// J·ω' = T_EM − f T_s/i + T_d (N m) at state `x` with wheel speed `w_w`.
     #[inline]
-    fn rotor_net_torque(&self, x: &State, t_s: f64) -> f64 {
+    fn rotor_net_torque(&self, dl: &Driveline, x: &State, t_s: f64) -> f64 {
         if self.eta == 1.0 && self.drag == 0.0 {
             return x[0] - transmission::input_torque(self.ratio, t_s);
         }
-        self.rotor_net_torque_lossy(x, t_s)
+        Self::rotor_net_torque_lossy(dl, x, t_s)
     }
 
     // out of line: the report's lossless transmission never takes it
     #[inline(never)]
-    fn rotor_net_torque_lossy(&self, x: &State, t_s: f64) -> f64 {
-        let dl = self.driveline();
-        x[0] - dl.flow_factor(t_s, x[1]) * transmission::input_torque(self.ratio, t_s) - dl.rotor_drag(x[1])
+    fn rotor_net_torque_lossy(dl: &Driveline, x: &State, t_s: f64) -> f64 {
+        x[0] - dl.flow_factor(t_s, x[1]) * transmission::input_torque(dl.ratio, t_s) - dl.rotor_drag(x[1])
     }
 
     /// Rotor acceleration, rad/s².
     pub fn rotor_accel(&self, x: &State, w_w: f64) -> f64 {
-        self.rotor_net_torque(x, self.shaft_torque(x, w_w)) / self.j
+        self.rotor_net_torque(&self.driveline(), x, self.shaft_torque(x, w_w)) / self.j
     }
 
     /// Torque this unit exerts on the body about y: minus the torque it sends into the shaft and
@@ -171,8 +170,14 @@ impl Physics {
     ///
     /// J·ω' = T_EM − f T_s/i + T_d, so this is −(T_s + J·ω'), without the division by J.
     pub fn body_torque(&self, x: &State, w_w: f64) -> f64 {
+        self.body_torque_with(&self.driveline(), x, w_w)
+    }
+
+    /// [`Physics::body_torque`] with this unit's driveline `dl`.
+    #[inline]
+    fn body_torque_with(&self, dl: &Driveline, x: &State, w_w: f64) -> f64 {
         let t_s = self.shaft_torque(x, w_w);
-        -(t_s + self.rotor_net_torque(x, t_s))
+        -(t_s + self.rotor_net_torque(dl, x, t_s))
     }
 
     /// Power lost in the transmission and to the drag (W, ≥ 0) at state `x`, wheel speed `w_w`.
@@ -231,6 +236,8 @@ impl Discrete {
 #[derive(Clone, Debug)]
 pub struct DriveUnit {
     pub physics: Physics,
+    /// `physics.driveline()`, computed once
+    pub dl: Driveline,
     pub x: State,
     /// torque command at the rotor held since the last control tick, N m
     pub cmd: f64,
@@ -246,7 +253,17 @@ impl DriveUnit {
         let mut x = State::zeros();
         x[1] = physics.ratio * w_wheel;
         let tick = Self::both(&physics, ts);
-        DriveUnit { physics, x, cmd: 0.0, tick, other: tick }
+        DriveUnit { physics, dl: physics.driveline(), x, cmd: 0.0, tick, other: tick }
+    }
+
+    /// Torque this unit exerts on the body at wheel speed `w_w` ([`Physics::body_torque`]).
+    pub fn body_torque(&self, w_w: f64) -> f64 {
+        self.physics.body_torque_with(&self.dl, &self.x, w_w)
+    }
+
+    /// Power lost in the transmission and to the drag (W, ≥ 0) at wheel speed `w_w`.
+    pub fn driveline_loss(&self, w_w: f64) -> f64 {
+        self.dl.power_loss(self.physics.shaft_torque(&self.x, w_w), self.x[1])
     }
 
     /// The discretizations over `h` for both directions of flow.
@@ -273,7 +290,7 @@ impl DriveUnit {
         self.x = if p.eta == 1.0 && p.drag == 0.0 {
             d[0].apply(&self.x, self.cmd, w_w)
         } else {
-            Self::lossy_step(p, d, &self.x, self.cmd, w_w)
+            Self::lossy_step(p, &self.dl, d, &self.x, self.cmd, w_w)
         };
     }
 
@@ -281,10 +298,10 @@ impl DriveUnit {
     /// segment's start, held over it.
     // out of line: the report's lossless transmission never takes it
     #[inline(never)]
-    fn lossy_step(p: &Physics, d: &[Discrete; 2], x: &State, cmd: f64, w_w: f64) -> State {
+    fn lossy_step(p: &Physics, dl: &Driveline, d: &[Discrete; 2], x: &State, cmd: f64, w_w: f64) -> State {
         let t_s = p.shaft_torque(x, w_w);
         let k = if t_s * x[1] >= 0.0 { 0 } else { 1 };
-        d[k].apply_drag(x, cmd, w_w, -p.driveline().rotor_drag(x[1]))
+        d[k].apply_drag(x, cmd, w_w, -dl.rotor_drag(x[1]))
     }
 
     /// Rotor torque (N m) and speed (rad/s).

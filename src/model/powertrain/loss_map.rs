@@ -16,6 +16,32 @@ use crate::model::snapshot::{Reader, Writer};
 /// The most nodes per axis (bounds the memory of a map and of the FMU state).
 pub const MAX_NODES: usize = 64;
 
+/// A motor's size as the map's lookups use it: `P_max_EM`, `T_max_EM` and the reciprocals of
+/// `T_max_EM` and `w_max_EM`, made once per tick from the motor's (tunable) parameters.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LossScale {
+    /// W
+    pub p_max: f64,
+    /// N m
+    pub t_max: f64,
+    inv_t_max: f64,
+    inv_w_max: f64,
+    /// T_max_EM and w_max_EM > 0 (else the map gives no loss)
+    valid: bool,
+}
+
+impl LossScale {
+    pub fn of(m: &MotorParams) -> Self {
+        LossScale {
+            p_max: m.p_max,
+            t_max: m.t_max,
+            inv_t_max: 1.0 / m.t_max,
+            inv_w_max: 1.0 / m.w_max,
+            valid: m.t_max > 0.0 && m.w_max > 0.0,
+        }
+    }
+}
+
 /// A normalized loss table; empty = lossless.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct LossMap {
@@ -30,6 +56,9 @@ pub struct LossMap {
     speed_guess: Guess,
     /// the largest value of `loss`
     max_share: f64,
+    /// per cell (j, i) at `j * (speed.len() − 1) + i`: its corners' values
+    /// [(j, i), (j, i + 1), (j + 1, i), (j + 1, i + 1)], so a lookup reads one entry
+    cells: Vec<[f64; 4]>,
 }
 
 /// A speed's cell on the speed axis and whether the rotor turns backward.
@@ -110,7 +139,13 @@ impl LossMap {
         }
         let (torque_guess, speed_guess) = (Guess::of(&torque), Guess::of(&speed));
         let max_share = loss.iter().fold(0.0, |a: f64, b| a.max(*b));
-        Ok(LossMap { torque, speed, loss, torque_guess, speed_guess, max_share })
+        let n = speed.len();
+        let at = |j: usize, i: usize| loss[j * n + i];
+        let cells = (0..torque.len() - 1)
+            .flat_map(|j| (0..n - 1).map(move |i| (j, i)))
+            .map(|(j, i)| [at(j, i), at(j, i + 1), at(j + 1, i), at(j + 1, i + 1)])
+            .collect();
+        Ok(LossMap { torque, speed, loss, torque_guess, speed_guess, max_share, cells })
     }
 
     /// Whether the map is empty (lossless).
@@ -119,14 +154,14 @@ impl LossMap {
     }
 
     /// The largest loss [W] the map gives motor `m` anywhere (0 when empty).
-    pub fn max_loss_w(&self, m: &MotorParams) -> f64 {
+    pub fn max_loss_w(&self, m: &LossScale) -> f64 {
         m.p_max * self.max_share
     }
 
     /// Loss [W] of motor `m` at rotor torque `t_nm` and speed `w_radps`. No allocation.
     // not inlined: the lossless model (no map) never calls it, and inlined it slows that path
     #[inline(never)]
-    pub fn loss_w(&self, m: &MotorParams, t_nm: f64, w_radps: f64) -> f64 {
+    pub fn loss_w(&self, m: &LossScale, t_nm: f64, w_radps: f64) -> f64 {
         match self.at_speed(m, w_radps) {
             Some(s) => self.loss_at(m, &s, t_nm),
             None => 0.0,
@@ -135,7 +170,7 @@ impl LossMap {
 
     /// The losses [W] of motor `m` at two torques at one speed (one speed lookup).
     #[inline(never)]
-    pub fn loss_pair_w(&self, m: &MotorParams, t1_nm: f64, t2_nm: f64, w_radps: f64) -> (f64, f64) {
+    pub fn loss_pair_w(&self, m: &LossScale, t1_nm: f64, t2_nm: f64, w_radps: f64) -> (f64, f64) {
         match self.at_speed(m, w_radps) {
             Some(s) => (self.loss_at(m, &s, t1_nm), self.loss_at(m, &s, t2_nm)),
             None => (0.0, 0.0),
@@ -144,11 +179,11 @@ impl LossMap {
 
     /// The speed's cell for motor `m` (None: no loss, the map is empty or the input not finite).
     #[inline(always)]
-    fn at_speed(&self, m: &MotorParams, w_radps: f64) -> Option<AtSpeed> {
-        if self.loss.is_empty() || !(m.t_max > 0.0 && m.w_max > 0.0) {
+    fn at_speed(&self, m: &LossScale, w_radps: f64) -> Option<AtSpeed> {
+        if self.loss.is_empty() || !m.valid {
             return None;
         }
-        let w = w_radps.abs() / m.w_max;
+        let w = w_radps.abs() * m.inv_w_max;
         if !w.is_finite() {
             return None;
         }
@@ -158,17 +193,16 @@ impl LossMap {
 
     /// Bilinear loss [W] at rotor torque `t_nm` at the speed `s`.
     #[inline(always)]
-    fn loss_at(&self, m: &MotorParams, s: &AtSpeed, t_nm: f64) -> f64 {
-        let t = if s.backward { -t_nm } else { t_nm } / m.t_max;
+    fn loss_at(&self, m: &LossScale, s: &AtSpeed, t_nm: f64) -> f64 {
+        let t = if s.backward { -t_nm } else { t_nm } * m.inv_t_max;
         if !t.is_finite() {
             return 0.0;
         }
         let (j, ft) = self.torque_guess.locate(&self.torque, t);
         let (i, fw) = (s.cell, s.frac);
-        let n = self.speed.len();
-        let at = |j: usize, i: usize| self.loss[j * n + i];
-        let lo = at(j, i) + fw * (at(j, i + 1) - at(j, i));
-        let hi = at(j + 1, i) + fw * (at(j + 1, i + 1) - at(j + 1, i));
+        let c = &self.cells[j * (self.speed.len() - 1) + i];
+        let lo = c[0] + fw * (c[1] - c[0]);
+        let hi = c[2] + fw * (c[3] - c[2]);
         m.p_max * (lo + ft * (hi - lo))
     }
 
@@ -201,8 +235,8 @@ impl LossMap {
 mod tests {
     use super::*;
 
-    fn motor() -> MotorParams {
-        MotorParams { p_max: 100e3, t_max: 250.0, w_max: 1000.0, j: 0.05, tc: 0.01 }
+    fn motor() -> LossScale {
+        LossScale::of(&MotorParams { p_max: 100e3, t_max: 250.0, w_max: 1000.0, j: 0.05, tc: 0.01 })
     }
 
     fn map() -> LossMap {
@@ -250,7 +284,9 @@ mod tests {
         for k in 0..2000 {
             let t = -300.0 + 0.3 * k as f64;
             let w = 0.6 * k as f64;
-            assert_eq!(l.loss_w(&m, t, w), bilinear(t / 250.0, w / 1000.0), "{t} {w}");
+            // the map normalizes by multiplying with 1/T_max and 1/w_max (round-off apart)
+            let want = bilinear(t * (1.0 / 250.0), w * (1.0 / 1000.0));
+            assert!((l.loss_w(&m, t, w) - want).abs() <= 1e-12 * want.abs().max(1.0), "{t} {w}");
         }
     }
 

@@ -17,7 +17,7 @@ pub mod transmission;
 use axle::Axle;
 use battery::Battery;
 use drive_unit::DriveUnit;
-use loss_map::LossMap;
+use loss_map::{LossMap, LossScale};
 use motor::MotorParams;
 use power_limit::MAX_UNITS;
 
@@ -43,7 +43,7 @@ pub struct Powertrain {
     pub battery: Battery,
     /// per axle: the motor loss table (fixed parameter, copied at initialization; empty =
     /// lossless) and the motor it is scaled to (the tunable parameters of the last tick)
-    losses: [(LossMap, MotorParams); 2],
+    losses: [(LossMap, LossScale); 2],
     /// whether any axle has a loss map (the lossless report model skips all loss work)
     lossy: bool,
     /// whether any unit's transmission loses power (efficiency below 1 or a drag)
@@ -69,9 +69,9 @@ fn slot(axle: &Axle, a: usize, k: usize) -> usize {
 }
 
 /// The motor parameters of `m` with its fault derating applied (torque and power scale alike).
-fn derated(m: &crate::model::powertrain::motor::MotorParams, d: f64) -> crate::model::powertrain::motor::MotorParams {
+fn derated(m: &MotorParams, d: f64) -> MotorParams {
     let d = d.clamp(0.0, 1.0);
-    crate::model::powertrain::motor::MotorParams { t_max: m.t_max * d, p_max: m.p_max * d, ..m.clone() }
+    MotorParams { t_max: m.t_max * d, p_max: m.p_max * d, ..m.clone() }
 }
 
 /// The mechanical powers (motoring, generating magnitudes, W) that keep a motor with loss map
@@ -80,7 +80,7 @@ fn derated(m: &crate::model::powertrain::motor::MotorParams, d: f64) -> crate::m
 /// at the torque the share alone would give (P/|ω|), which is at least (motoring) or at most
 /// (generating) the torque that results, so the battery's side stays within its share.
 #[inline(never)]
-fn mechanical_shares(map: &LossMap, m: &MotorParams, w: f64, p_motoring: f64, p_generating: f64) -> (f64, f64) {
+fn mechanical_shares(map: &LossMap, m: &LossScale, w: f64, p_motoring: f64, p_generating: f64) -> (f64, f64) {
     let wa = w.abs();
     if wa.is_nan() || wa <= 0.0 || (!p_motoring.is_finite() && !p_generating.is_finite()) {
         return (p_motoring, p_generating);
@@ -127,8 +127,8 @@ impl Powertrain {
             energy: 0.0,
             battery: Battery::new(&p.battery),
             losses: [
-                (p.front.loss_map.clone(), p.front.motor.clone()),
-                (p.rear.loss_map.clone(), p.rear.motor.clone()),
+                (p.front.loss_map.clone(), LossScale::of(&p.front.motor)),
+                (p.rear.loss_map.clone(), LossScale::of(&p.rear.motor)),
             ],
             lossy: !(p.front.loss_map.is_empty() && p.rear.loss_map.is_empty()),
             driveline_lossy: [&p.front, &p.rear]
@@ -156,7 +156,7 @@ impl Powertrain {
             for (a, axle) in self.axles.iter().enumerate() {
                 let w = pair(wheel_speed, a);
                 for (k, u) in axle.units().iter().enumerate() {
-                    loss += u.physics.driveline_loss(&u.x, axle.unit_wheel_speed(k, w));
+                    loss += u.driveline_loss(axle.unit_wheel_speed(k, w));
                 }
             }
         }
@@ -211,7 +211,7 @@ impl Powertrain {
         let mut prop_low = 0.0;
         for (axle, (map, m)) in self.axles.iter().zip(&self.losses) {
             for u in axle.units() {
-                let dl = u.physics.driveline();
+                let dl = &u.dl;
                 let drag = dl.rotor_drag(u.speed()) * u.speed();
                 prop_low += ((pd - map.max_loss_w(m) - drag) * dl.eta).max(0.0);
             }
@@ -231,7 +231,7 @@ impl Powertrain {
             let k = units.len() as f64;
             let w = units.iter().map(DriveUnit::speed).sum::<f64>() / k;
             let (pm, pg) = if map.is_empty() { (pd, pc) } else { mechanical_shares(map, m, w, pd, pc) };
-            let dl = units[0].physics.driveline();
+            let dl = &units[0].dl;
             let drag = dl.rotor_drag(w) * w;
             prop += k * ((pm - drag) * dl.eta).max(0.0);
             regen += k * (pg / dl.eta + drag);
@@ -269,14 +269,14 @@ impl Powertrain {
         let a = &self.axles[axle];
         let unit = |k: usize| {
             let u = &a.units()[k];
-            let (dl, w, (motoring, generating)) = (u.physics.driveline(), u.speed(), own[first + k]);
+            let (dl, w, (motoring, generating)) = (&u.dl, u.speed(), own[first + k]);
             // what motor::apply gives for an unbounded request either way: forward torque is
             // motoring when the rotor turns forward (or stands), backward torque when it turns
             // backward; at the wheel after the transmission's losses
             let forward = if w >= 0.0 { motoring } else { generating };
             let backward = if w <= 0.0 { motoring } else { generating };
             if self.driveline_lossy {
-                wheel_torques_through(&dl, forward, backward, w)
+                wheel_torques_through(dl, forward, backward, w)
             } else {
                 (forward * dl.ratio, -backward * dl.ratio)
             }
@@ -295,7 +295,7 @@ impl Powertrain {
     /// transmission's losses.
     fn rotor_torque_for(&self, unit: &DriveUnit, t_out: f64) -> f64 {
         if self.driveline_lossy {
-            unit.physics.driveline().rotor_torque_for(t_out, unit.speed())
+            unit.dl.rotor_torque_for(t_out, unit.speed())
         } else {
             transmission::input_torque(unit.physics.ratio, t_out)
         }
@@ -312,8 +312,8 @@ impl Powertrain {
         p_charge: f64,
     ) {
         if self.lossy {
-            self.losses[0].1 = p.front.motor.clone();
-            self.losses[1].1 = p.rear.motor.clone();
+            self.losses[0].1 = LossScale::of(&p.front.motor);
+            self.losses[1].1 = LossScale::of(&p.rear.motor);
         }
         // Requested power per unit: what the motor would deliver of its request on its own
         // limits, so a share of the battery limit that a motor could not use is not lost.
@@ -359,7 +359,7 @@ impl Powertrain {
                 let m = &derated(&ap.motor, derate[slots[k]]);
                 let w = unit.speed();
                 let t_req = if driveline_lossy {
-                    unit.physics.driveline().rotor_torque_for(reqs[k], w)
+                    unit.dl.rotor_torque_for(reqs[k], w)
                 } else {
                     transmission::input_torque(unit.physics.ratio, reqs[k])
                 };
@@ -456,7 +456,7 @@ impl Powertrain {
                     out.motor_power_loss[slot] = self.unit_loss[n];
                 }
                 n += 1;
-                out.body_torque += unit.physics.body_torque(&unit.x, axle.unit_wheel_speed(k, w));
+                out.body_torque += unit.body_torque(axle.unit_wheel_speed(k, w));
             }
         }
         out.battery_power = self.power_now;

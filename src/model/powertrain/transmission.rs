@@ -24,7 +24,7 @@ pub fn input_torque(ratio: f64, t_out: f64) -> f64 {
     t_out / ratio
 }
 
-/// One drive unit's transmission with its losses.
+/// One drive unit's transmission with its losses (and the reciprocals its hot paths use).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Driveline {
     /// rotor speed / shaft speed
@@ -33,9 +33,24 @@ pub struct Driveline {
     pub eta: f64,
     /// drag of this unit referred to the wheel side, N m, ≥ 0
     pub drag: f64,
+    /// 1/η; the drag at the rotor, N m; 1 / the rotor speed where the drag's fade ends, s/rad
+    inv_eta: f64,
+    rotor_drag_nm: f64,
+    inv_fade: f64,
 }
 
 impl Driveline {
+    pub fn new(ratio: f64, eta: f64, drag: f64) -> Self {
+        Driveline {
+            ratio,
+            eta,
+            drag,
+            inv_eta: 1.0 / eta,
+            rotor_drag_nm: drag / ratio,
+            inv_fade: 1.0 / (ratio * DRAG_FADE_SPEED),
+        }
+    }
+
     /// Whether the gear loses nothing (the report's transmission).
     pub fn lossless(&self) -> bool {
         self.eta == 1.0 && self.drag == 0.0
@@ -45,7 +60,7 @@ impl Driveline {
     /// 1/η while power flows to the wheel, η while it flows back.
     pub fn flow_factor(&self, t_out: f64, w_motor: f64) -> f64 {
         if t_out * w_motor >= 0.0 {
-            1.0 / self.eta
+            self.inv_eta
         } else {
             self.eta
         }
@@ -56,7 +71,7 @@ impl Driveline {
         if self.drag == 0.0 {
             return 0.0;
         }
-        self.drag / self.ratio * (w_motor / (self.ratio * DRAG_FADE_SPEED)).clamp(-1.0, 1.0)
+        self.rotor_drag_nm * (w_motor * self.inv_fade).clamp(-1.0, 1.0)
     }
 
     /// Rotor torque that holds shaft torque `t_out` at rotor speed `w_motor` in steady state:
@@ -79,7 +94,7 @@ impl Driveline {
         if net * w_motor >= 0.0 {
             s * self.eta
         } else {
-            s / self.eta
+            s * self.inv_eta
         }
     }
 
@@ -105,7 +120,7 @@ mod tests {
         let p_out = t * output_speed(r, w);
         assert!((p_in - p_out).abs() < 1e-9);
         assert_eq!(output_speed(r, w), 100.0);
-        let d = Driveline { ratio: r, eta: 1.0, drag: 0.0 };
+        let d = Driveline::new(r, 1.0, 0.0);
         assert_eq!(d.rotor_torque_for(t, w), t / r);
         assert_eq!(d.shaft_torque_for(200.0, w), 200.0 * r);
         assert_eq!(d.power_loss(t, w), 0.0);
@@ -113,7 +128,7 @@ mod tests {
 
     #[test]
     fn efficiency_follows_the_power_flow_and_the_drag_opposes_rotation() {
-        let d = Driveline { ratio: 9.0, eta: 0.95, drag: 4.5 };
+        let d = Driveline::new(9.0, 0.95, 4.5);
         let w = 900.0; // rotor, rad/s: 100 rad/s at the wheel, above the drag's fade
                        // motoring: the motor supplies the gear loss and the drag
         let t = d.rotor_torque_for(1800.0, w);
