@@ -213,3 +213,45 @@ def test_the_availability_is_what_the_wheels_get_at_the_battery_limit(slave, lay
         assert abs(avail) < 0.97 * abs(p_lim / w) if kind == "propulsion" else abs(avail) > abs(p_lim / w) / 0.97
     else:
         assert avail == pytest.approx(p_lim / w, rel=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["propulsion", "regeneration"])
+def test_the_packs_current_limit_binds_when_tighter_than_the_hosts_power_limit(slave, kind):
+    """params/losses.toml with Battery.CurrentMaxDischarge 400 A (full gas pedal) or
+    Battery.CurrentMaxCharge 100 A (full brake pedal) at 40 m/s: the limit in force
+    (Battery.DischargeLimit / ChargeLimit) is the terminal power at that current,
+    (V_oc - R I) I and -(V_oc + R I) I, below the host's 250 / -75 kW; the battery delivers it within
+    0.5 % and its current stays within 0.5 % of the limit; the wheels get the availability."""
+    limit_name = "Battery.DischargeLimit" if kind == "propulsion" else "Battery.ChargeLimit"
+    avail_name = "MCU.TorqueAvailPropulsion" if kind == "propulsion" else "MCU.TorqueAvailRegen"
+    outs = [limit_name, avail_name, "Battery.Power", "Battery.Current", "Battery.SOC",
+            *[f"PT.W{p}.Trq_Drive" for p in WHEELS]]  # fmt: skip
+    c = {n: i for i, n in enumerate(outs)}
+    w = 40.0 / R_WHEEL
+    vals = {f"PT.W{p}.rotv": w for p in WHEELS}
+    vals["Vehicle.vx"] = 40.0
+    if kind == "propulsion":
+        vals.update({"Driver.GasPedal": 1.0, "Battery.CurrentMaxDischarge": 400.0})
+    else:
+        vals.update({"Driver.BrakePedal": 1.0, "Battery.CurrentMaxCharge": 100.0})
+    slave.init("losses.toml", vals, external=None)
+    y = run_steps(slave, 2000, outputs=outs)[1][-1]
+    r, v_oc = BAT["R_internal"], ocv(y[c["Battery.SOC"]])
+    want = (v_oc - r * 400.0) * 400.0 if kind == "propulsion" else -(v_oc + r * 100.0) * 100.0
+    print(f"{kind}: limit {y[c[limit_name]] / 1e3:.2f} kW (pack: {want / 1e3:.2f}), battery "
+          f"{y[c['Battery.Power']] / 1e3:.2f} kW, {y[c['Battery.Current']]:.1f} A")
+    assert y[c[limit_name]] == pytest.approx(want, rel=1e-3)  # V_oc of the tick's SOC
+    assert abs(want) < (250e3 if kind == "propulsion" else 75e3)
+    assert y[c["Battery.Power"]] == pytest.approx(want, rel=0.005)
+    assert abs(y[c["Battery.Current"]]) == pytest.approx(400.0 if kind == "propulsion" else 100.0, rel=0.005)
+    wheel = sum(y[c[f"PT.W{p}.Trq_Drive"]] for p in WHEELS)
+    assert wheel == pytest.approx(y[c[avail_name]], rel=0.005)
+
+
+def test_without_pack_limits_the_hosts_limits_are_in_force(slave):
+    """The default (all four pack limits 0): Battery.DischargeLimit and ChargeLimit are the host's
+    inputs, whatever they are."""
+    vals = {"Battery.PowerLimitDischarge": 123e3, "Battery.PowerLimitCharge": -45e3, "Driver.GasPedal": 0.5}
+    slave.init("awd_2x2.toml", vals, external=None)
+    y = run_steps(slave, 10, outputs=["Battery.DischargeLimit", "Battery.ChargeLimit"])[1][-1]
+    assert list(y) == [123e3, -45e3]

@@ -134,6 +134,10 @@ impl Model {
             self.mode = m;
         }
         let n_motor = [p.front.n_motor.max(0) as u32, p.rear.n_motor.max(0) as u32];
+        // the battery limits in force: the host's, or the pack's own current and voltage limits
+        let (p_discharge, p_charge) = self.powertrain.battery.power_limits(&p.battery, inp.p_discharge, inp.p_charge);
+        out.battery_discharge_limit = p_discharge;
+        out.battery_charge_limit = p_charge;
         // main control unit
         let accel = self.maps.lookup(self.mode, inp.gas_pedal, inp.vx * 3.6);
         let own = self.powertrain.own_limits(p, &inp.derate);
@@ -144,7 +148,7 @@ impl Model {
         let w_driven = driven_wheel_speed_radps(inp.wheel_speed, n_motor);
         let w_eff = w_driven.abs().max(p.availability.min_wheel_speed_radps);
         let need = ((front_prop + rear_prop).max(0.0) * w_eff, -(front_regen + rear_regen).min(0.0) * w_eff);
-        let (p_dis_wheel, p_chg_wheel) = self.powertrain.wheel_power_limits(inp.p_discharge, inp.p_charge, need);
+        let (p_dis_wheel, p_chg_wheel) = self.powertrain.wheel_power_limits(p_discharge, p_charge, need);
         let avail = torque_availability(
             accel,
             front_prop + rear_prop,
@@ -265,7 +269,7 @@ impl Model {
         out.yaw_moment_request = yaw.moment_request;
         out.ref_speed = ref_speed;
         out.wheel_request = if inp.external_request { inp.torque_request } else { arbitrated };
-        self.powertrain.control_with(p, &own, &out.wheel_request, &inp.derate, inp.p_discharge, inp.p_charge);
+        self.powertrain.control_with(p, &own, &out.wheel_request, &inp.derate, p_discharge, p_charge);
     }
 
     /// Advances from `t` (must be the FMU's time) by `h`. No allocation.

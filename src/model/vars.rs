@@ -140,6 +140,10 @@ pub struct Outputs {
     pub battery_current: f64,
     /// W, internal resistance
     pub battery_power_loss: f64,
+    /// W, the discharge limit in force at the last tick (≥ 0)
+    pub battery_discharge_limit: f64,
+    /// W, the charge limit in force at the last tick (≤ 0)
+    pub battery_charge_limit: f64,
     /// throttle-map output, -MaxDecel..1
     pub accel_request: f64,
     /// N m, total at the wheels

@@ -36,6 +36,13 @@ pub struct BatteryParams {
     pub r_internal_ohm: f64,
     /// `Battery.OCV_<soc %>` [V].
     pub ocv_v: [f64; OCV_POINTS],
+    /// `Battery.CurrentMaxDischarge`, `Battery.CurrentMaxCharge` [A] (magnitudes) and
+    /// `Battery.VoltageMin`, `Battery.VoltageMax` [V]: the pack's own limits; 0 = none (the
+    /// report's battery is the host's two power limits only).
+    pub current_max_discharge_a: f64,
+    pub current_max_charge_a: f64,
+    pub voltage_min_v: f64,
+    pub voltage_max_v: f64,
 }
 
 impl BatteryParams {
@@ -131,6 +138,47 @@ impl Battery {
         terminal(p_w, self.ocv, self.r)
     }
 
+    /// The power limits in force (W; discharge ≥ 0, charge ≤ 0): the host's `p_discharge` and
+    /// `p_charge`, or the pack's own from the current and voltage limits of `p` at the present
+    /// open-circuit voltage, whichever is tighter. Discharging, the current may reach neither
+    /// `CurrentMaxDischarge` nor the current at which the terminal voltage V_oc − R·I falls to
+    /// `VoltageMin` (nor V_oc/2R, where the circuit's power peaks): the limit is (V_oc − R·I)·I at
+    /// the smallest of them. Charging, likewise with `CurrentMaxCharge` and the current at which
+    /// V_oc + R·|I| reaches `VoltageMax`: −(V_oc + R·|I|)·|I|. Limits set to 0 take no part; with
+    /// all four 0 (the default) the host's limits are returned as they are.
+    pub fn power_limits(&self, p: &BatteryParams, p_discharge: f64, p_charge: f64) -> (f64, f64) {
+        let (imd, imc, vmin, vmax) =
+            (p.current_max_discharge_a, p.current_max_charge_a, p.voltage_min_v, p.voltage_max_v);
+        let (ocv, r) = (self.ocv, self.r);
+        // the current at which the terminal voltage reaches `v` from V_oc (the ideal battery's
+        // stays at V_oc: never)
+        let current_to = |v: f64| if r > 0.0 { (ocv - v).abs() / r } else { f64::INFINITY };
+        let mut dis = p_discharge;
+        if imd > 0.0 || vmin > 0.0 {
+            let mut i = if imd > 0.0 { imd } else { f64::INFINITY };
+            if vmin > 0.0 {
+                i = i.min(if ocv > vmin { current_to(vmin) } else { 0.0 });
+            }
+            if r > 0.0 {
+                i = i.min(ocv / (2.0 * r));
+            }
+            if i.is_finite() {
+                dis = dis.min((ocv - r * i) * i);
+            }
+        }
+        let mut chg = p_charge;
+        if imc > 0.0 || vmax > 0.0 {
+            let mut i = if imc > 0.0 { imc } else { f64::INFINITY };
+            if vmax > 0.0 {
+                i = i.min(if ocv < vmax { current_to(vmax) } else { 0.0 });
+            }
+            if i.is_finite() {
+                chg = chg.max(-(ocv + r * i) * i);
+            }
+        }
+        (dis, chg)
+    }
+
     /// Integrates SOC over a segment of `h` seconds whose terminal power went from `p0_w` to
     /// `p1_w` (trapezoidal in the current, at the segment's starting open-circuit voltage).
     pub fn advance(&mut self, h: f64, p0_w: f64, p1_w: f64) {
@@ -207,6 +255,41 @@ mod tests {
         let low = b.soc;
         b.advance(60.0, -50e3, -50e3);
         assert!(b.soc > low);
+    }
+
+    #[test]
+    fn current_and_voltage_limits_give_the_power_at_the_tighter_current() {
+        let mut p = pack();
+        p.model = 1;
+        let b = Battery::new(&p);
+        let (ocv, r) = (b.ocv, 0.1);
+        // all 0: the host's limits as they are
+        assert_eq!(b.power_limits(&p, 250e3, -75e3), (250e3, -75e3));
+        p.current_max_discharge_a = 500.0;
+        p.current_max_charge_a = 150.0;
+        let (dis, chg) = b.power_limits(&p, 250e3, -75e3);
+        assert!((dis - (ocv - r * 500.0) * 500.0).abs() < 1e-9, "{dis}");
+        assert!((chg + (ocv + r * 150.0) * 150.0).abs() < 1e-9, "{chg}");
+        // at those powers the circuit's current is the limit and the voltage stays where it says
+        let t = terminal(dis, ocv, r);
+        assert!((t.current - 500.0).abs() < 1e-6 && (t.voltage - (ocv - 50.0)).abs() < 1e-6);
+        let t = terminal(chg, ocv, r);
+        assert!((t.current + 150.0).abs() < 1e-6, "{}", t.current);
+        // a voltage limit tighter than the current's
+        p.voltage_min_v = ocv - 30.0; // 300 A
+        p.voltage_max_v = ocv + 10.0; // 100 A
+        let (dis, chg) = b.power_limits(&p, 250e3, -75e3);
+        assert!((terminal(dis, ocv, r).voltage - p.voltage_min_v).abs() < 1e-6);
+        assert!((terminal(chg, ocv, r).voltage - p.voltage_max_v).abs() < 1e-6);
+        // the host's tighter limits win
+        assert_eq!(b.power_limits(&p, 10e3, -5e3), (10e3, -5e3));
+        // the ideal battery: current limits at V_oc; a voltage limit past V_oc allows nothing
+        p.model = 0;
+        let b0 = Battery::new(&p);
+        let (dis, chg) = b0.power_limits(&p, 250e3, -75e3);
+        assert!((dis - ocv * 500.0).abs() < 1e-9 && (chg + ocv * 150.0).abs() < 1e-9);
+        p.voltage_min_v = ocv + 1.0;
+        assert_eq!(b0.power_limits(&p, 250e3, -75e3).0, 0.0);
     }
 
     #[test]
