@@ -327,6 +327,58 @@ fn measure(fmu: &Unpacked, vrs: &Vrs, layout: &'static str, h: f64, n: usize, wa
     })
 }
 
+/// AWD 2×2 and `losses.toml` (every loss on) stepped in alternating blocks of `block` steps
+/// (the order alternating between rounds), so that the machine's slow phases fall on both
+/// alike: their sorted step times (ns), the fair measure of what the losses cost.
+fn losses_against_awd(
+    fmu: &Unpacked,
+    vrs: &Vrs,
+    n: usize,
+    warmup: usize,
+    block: usize,
+) -> Result<[Vec<u64>; 2], String> {
+    let layouts = ["awd_2x2.toml", "losses.toml"];
+    let mut made = Vec::new();
+    for layout in layouts {
+        made.push(instance(fmu, vrs, layout, &format!("bench_ab_{layout}"))?);
+    }
+    let fills: Vec<_> = made
+        .iter()
+        .map(|m| {
+            let radius = m.1;
+            move |t: f64, u: &mut [f64]| {
+                let mut v = [0.0; 8];
+                profile(t, radius, &mut v);
+                u.copy_from_slice(&v);
+            }
+        })
+        .collect();
+    let steppers: Vec<Stepper> = made
+        .iter()
+        .zip(&fills)
+        .map(|(m, fill)| Stepper { api: m.0.api, c: m.0.c, inputs: &vrs.inputs, outputs: &vrs.outputs, h: 1e-3, fill })
+        .collect();
+    let (mut u, mut y) = ([0.0f64; 8], [0.0f64; 21]);
+    let mut warm = vec![1u64; warmup];
+    for st in &steppers {
+        check("warm-up steps", st.run(0, &mut warm, &mut u, &mut y).0)?;
+    }
+    let mut ns = [vec![1u64; n], vec![1u64; n]];
+    let mut status = 0;
+    let b = block.min(n);
+    for r in 0..n.div_ceil(b) {
+        let (at, len) = (r * b, b.min(n - r * b));
+        for k in if r % 2 == 0 { [0, 1] } else { [1, 0] } {
+            status |= steppers[k].run(warmup + at, &mut ns[k][at..at + len], &mut u, &mut y).0;
+        }
+    }
+    check("interleaved steps", status)?;
+    for v in &mut ns {
+        v.sort_unstable();
+    }
+    Ok(ns)
+}
+
 // ------------------------------------------------------------------ machine, report
 
 fn pin(cpu: Option<usize>) -> String {
@@ -442,15 +494,6 @@ fn report(runs: &[Run], header: &[String], fmpy: &str) -> String {
             if med <= 250 { "met" } else { "not met" },
             if p999 <= 5000 { "met" } else { "not met" }
         ));
-        if let Some(l) = runs.iter().find(|l| l.layout == "losses.toml" && l.h == 1e-3) {
-            let rise = l.pct(0.5) as f64 / med as f64 - 1.0;
-            s.push_str(&format!(
-                "Every loss on (losses.toml, 1 ms): median {} ns, {:+.1} % against AWD 2×2 (≤ +15 %: **{}**).\n",
-                l.pct(0.5),
-                100.0 * rise,
-                if rise <= 0.15 { "met" } else { "not met" }
-            ));
-        }
     }
     s.push('\n');
     s.push_str(fmpy);
@@ -600,12 +643,37 @@ fn run() -> Result<(), String> {
             runs.push(r);
         }
     }
+    // what the losses cost, measured fairly: both in one run, in alternating blocks
+    let ab = if a.only.is_none() && a.step_ms.is_none_or(|ms| ms == 1.0) {
+        let [awd, lossy] = losses_against_awd(&fmu, &vrs, a.steps, a.warmup, a.block)?;
+        let (m0, m1) = (percentile(&awd, 0.5), percentile(&lossy, 0.5));
+        eprintln!("losses.toml against awd_2x2.toml, interleaved: median {m1} ns against {m0} ns");
+        Some((m0, m1, percentile(&awd, 0.999), percentile(&lossy, 0.999)))
+    } else {
+        None
+    };
     drop(fmu);
 
     let fmpy = std::fs::read_to_string(&a.fmpy).unwrap_or_else(|_| {
         format!("(fmpy timing not found at {}: `make bench` runs bench/fmpy_bench.py first)\n", a.fmpy.display())
     });
-    write_report(&out, &report(&runs, &header, &fmpy))?;
+    let mut text = report(&runs, &header, &fmpy);
+    if let Some((m0, m1, q0, q1)) = ab {
+        let rise = m1 as f64 / m0 as f64 - 1.0;
+        let at = text.find("\n## fmpy").unwrap_or(text.len());
+        text.insert_str(
+            at,
+            &format!(
+                "\nEvery loss on against AWD 2×2, the two in one run in alternating blocks of {} steps ({} steps each, \
+                 1 ms): median {m1} ns against {m0} ns, {:+.1} % (≤ +15 %: **{}**); p99.9 {q1} ns against {q0} ns.\n",
+                a.block,
+                a.steps,
+                100.0 * rise,
+                if rise <= 0.15 { "met" } else { "not met" }
+            ),
+        );
+    }
+    write_report(&out, &text)?;
 
     let bad: Vec<String> = runs
         .iter()
