@@ -11,7 +11,9 @@ cannot take as the FMU has it, and how it is given instead:
   only, so the map is given as efficiency over power at the trace's mean moving speed
   (fastsim_check.loss_map_efficiency; all motors at the same share of their power);
 - the transmission's drag torque: as the rolling resistance it equals, DragTorque / (R_w m g) per
-  driven axle; its efficiency: the driven axles' mean;
+  driven axle (g 9.81 as the chassis; FASTSim's own is 9.80665), so FASTSim's motor pays it through
+  the transmission's efficiency too, which the FMU's drag at the rotor does not: about 1/eta - 1 =
+  3 % of the drag's energy (1 Wh on the UDDS); the efficiency: the driven axles' mean;
 - the equivalent-circuit battery: an efficiency over C-rate at the open-circuit voltage of
   Battery.SOC_init behind Battery.R_internal (no SOC dependence);
 - one speed for the whole car (no tyre slip, no cornering, no suspension): FASTSim drives exactly
@@ -22,19 +24,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fastsim_check import fastsim_cycle, loss_map_efficiency
+from .fastsim_check import fastsim_cycle, loss_map_efficiency, mean_moving_speed_kmh
 
 G = 9.81
 SHIPPED_MAP = "loss_pmsm_100kw.toml"
-
-
-def mean_moving_speed_kmh(t, v) -> float:
-    """Time-weighted mean of the speed while moving (v > 0.1 m/s), km/h."""
-    t, v = np.asarray(t, float), np.asarray(v, float)
-    dt = np.diff(t)
-    vm = 0.5 * (v[1:] + v[:-1])
-    moving = vm > 0.1
-    return float(np.sum(vm[moving] * dt[moving]) / np.sum(dt[moving]) * 3.6)
 
 
 def vehicle_from_summary(s: dict, loss_map_speed_kmh: float) -> dict:
@@ -100,7 +93,7 @@ ROWS = (
 def compare(figs: dict, summary: dict, t, v) -> list[tuple[str, float, float, int]]:
     """[(label, FMU, FASTSim, decimals)] for one cycle run: `figs` = cosim.cycle.analyse of the run,
     `summary` its vehicle_summary, (t, v) the trace it followed (s, m/s)."""
-    veh = vehicle_from_summary(summary, mean_moving_speed_kmh(t, v))
+    veh = vehicle_from_summary(summary, mean_moving_speed_kmh((np.asarray(t, float), np.asarray(v, float))))
     r = fastsim_cycle(veh, (np.asarray(t, float), np.asarray(v, float)))
     # FASTSim's drag torque sits in its rolling resistance: move it back to the driveline row
     crr = summary["rolling_coefficient"]

@@ -255,3 +255,24 @@ def test_without_pack_limits_the_hosts_limits_are_in_force(slave):
     slave.init("awd_2x2.toml", vals, external=None)
     y = run_steps(slave, 10, outputs=["Battery.DischargeLimit", "Battery.ChargeLimit"])[1][-1]
     assert list(y) == [123e3, -45e3]
+
+
+def test_regression_a_torque_held_against_stopped_wheels_settles_with_losses(slave):
+    """params/losses.toml (eta 0.97), wheels held at 0, 800 N m asked at each: the transmissions
+    hold the torque without chattering (the direction of flow flipped with the rotor's creep
+    before the gear counted as still below 0.1 rad/s: the body torque swung by 22 N m step to step):
+    over the last second the body torque and the motor torques only settle (by less than 0.05 N m),
+    the rotors stand, and the wheels get their request."""
+    outs = ["PT.Trq_Supp2Bdy1.y", "PT.Motor.RL.Trq", "PT.Motor.RL.rotv", *[f"PT.W{p}.Trq_Drive" for p in WHEELS]]
+    c = {n: i for i, n in enumerate(outs)}
+    vals = {f"PT.W{p}.rotv": 0.0 for p in WHEELS}
+    vals.update({f"TorqueRequest.{p}": 800.0 for p in WHEELS})
+    slave.init("losses.toml", vals)
+    y = run_steps(slave, 3000, outputs=outs)[1][2000:]
+    for k in ("PT.Trq_Supp2Bdy1.y", "PT.Motor.RL.Trq"):
+        assert np.ptp(y[:, c[k]]) < 0.05, (k, np.ptp(y[:, c[k]]))
+        assert np.abs(np.diff(y[-200:, c[k]])).max() < 1e-5, k
+    assert np.abs(y[:, c["PT.Motor.RL.rotv"]]).max() < 1e-3
+    assert y[-1, c["PT.Trq_Supp2Bdy1.y"]] == pytest.approx(-3200.0, rel=1e-6)
+    for p in WHEELS:
+        assert y[-1, c[f"PT.W{p}.Trq_Drive"]] == pytest.approx(800.0, rel=1e-6)

@@ -76,3 +76,20 @@ def test_bad_serialized_state_is_rejected(make_slave, how):
         a.deSerializeFMUstate(bytes(blob))
     assert any("FMU state" in m or "fmi2DeSerializeFMUstate" in m for m in a.errors()), a.log_text()
     run_steps(a, 10, outputs=OUT, t0=0.01)  # still usable
+
+
+def test_a_motor_size_set_between_steps_continues_identically_after_a_restore(make_slave):
+    """params/losses.toml: T_max_EM and P_max_EM of the rear motors (tunable; the loss map is scaled
+    to them) set between two steps, then the state serialized: the instance and a fresh one
+    restored from the state continue bit-identically (the loss map's scale is taken from the
+    parameters before each step, in both)."""
+    a = make_slave("a")
+    a.init("losses.toml", START, external=None)
+    run_steps(a, 700, outputs=OUT, inputs=profile)
+    a.set_values({"PTparams.RearAxle.Motor.T_max_EM": 200.0, "PTparams.RearAxle.Motor.P_max_EM": 80e3})
+    blob = a.serializeFMUstate(a.getFMUstate())
+    _, want = run_steps(a, 300, outputs=OUT, inputs=lambda k: profile(700 + k), t0=0.7)
+    b = make_slave("b")
+    b.setFMUstate(b.deSerializeFMUstate(blob))
+    _, got = run_steps(b, 300, outputs=OUT, inputs=lambda k: profile(700 + k), t0=0.7)
+    assert np.array_equal(want[1:], got[1:])

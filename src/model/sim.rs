@@ -119,6 +119,9 @@ impl Model {
     pub fn refresh_outputs(&mut self) {
         let w = self.vars.inputs.wheel_speed;
         self.powertrain.outputs(&w, &mut self.vars.outputs);
+        let (inp, out) = (&self.vars.inputs, &mut self.vars.outputs);
+        (out.battery_discharge_limit, out.battery_charge_limit) =
+            self.powertrain.battery.power_limits(&self.vars.params.battery, inp.p_discharge, inp.p_charge);
     }
 
     /// One control tick at the current time: main control unit (throttle map, availability),
@@ -136,8 +139,6 @@ impl Model {
         let n_motor = [p.front.n_motor.max(0) as u32, p.rear.n_motor.max(0) as u32];
         // the battery limits in force: the host's, or the pack's own current and voltage limits
         let (p_discharge, p_charge) = self.powertrain.battery.power_limits(&p.battery, inp.p_discharge, inp.p_charge);
-        out.battery_discharge_limit = p_discharge;
-        out.battery_charge_limit = p_charge;
         // main control unit
         let accel = self.maps.lookup(self.mode, inp.gas_pedal, inp.vx * 3.6);
         let own = self.powertrain.own_limits(p, &inp.derate);
@@ -284,6 +285,8 @@ impl Model {
         if !t.is_finite() || (t - self.t).abs() > TIME_TOLERANCE {
             return Err(StepError::TimeMismatch { expected: self.t, got: t });
         }
+        // tunable motor sizes set since the last step, for the loss maps
+        self.powertrain.update_scales(&self.vars.params);
         let ts = self.vars.params.ts_control;
         let eps = 1e-9 * ts;
         let t_end = self.t + h;

@@ -9,8 +9,9 @@
 //! Conventions: propulsion torques and discharge power are positive,
 //! regeneration torques and charge power negative. Inputs with the wrong
 //! sign are clipped to 0 (no availability) instead of reversing the
-//! direction of the torque. The battery-to-wheel conversion ignores drive
-//! losses, as the report's figure 3 does.
+//! direction of the torque. The battery-to-wheel conversion here is P / ω, as
+//! the report's figure 3; with losses on, the caller passes the battery limits
+//! as the powers they allow at the wheels (`Powertrain::wheel_power_limits`).
 
 /// Tuning of the availability block.
 #[derive(Debug, Clone, Default, PartialEq)]

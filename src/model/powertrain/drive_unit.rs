@@ -12,16 +12,17 @@
 //! d∫T_s   = T_s,   d∫T_EM = T_EM                 impulses, for the exact momentum balance
 //! ```
 //! f = 1 and T_d = 0 in the report's lossless transmission. With driveline losses
-//! ([`super::transmission`]) f is 1/η while power flows to the wheel and η while it flows back,
-//! and T_d is minus the drag at the rotor: both are taken at the start of each segment and held
-//! over it (the flow reverses only where the shaft torque crosses 0, where the loss is 0), and
-//! each direction has its own exact discretization.
+//! ([`super::transmission`]) f is 1/η while power flows to the wheel, η while it flows back and
+//! 1 while the gear is still (below 0.1 rad/s at the wheel), and T_d is minus the drag at the
+//! rotor: both are taken at the start of each segment and held over it, and each of the three
+//! has its own exact discretization. The flow changes where the shaft torque crosses 0 (where
+//! the gear's loss is 0) or the speed enters or leaves the still band (where it is small).
 //! A one-motor axle is one unit whose shaft is the two half-shafts in parallel (2k, 2b) and whose
 //! wheel speed is the mean of the two wheels (open differential, no dynamics, equal torques).
 
 use nalgebra::{SMatrix, SVector};
 
-use super::transmission::Driveline;
+use super::transmission::{Driveline, Flow};
 use super::{driveshaft, motor, transmission};
 use crate::model::powertrain::axle::AxleParams;
 
@@ -86,6 +87,7 @@ impl Physics {
         let f = match flow {
             Flow::ToWheel => 1.0 / eta,
             Flow::FromWheel => eta,
+            Flow::Still => 1.0,
         };
         let (a_t, b_t) =
             motor::torque_response(&crate::model::powertrain::motor::MotorParams { tc, ..Default::default() });
@@ -186,15 +188,6 @@ impl Physics {
     }
 }
 
-/// Direction of the power through the transmission.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Flow {
-    /// from the rotor to the wheel (motoring, and any case where the shaft torque is 0)
-    ToWheel,
-    /// from the wheel to the rotor (regeneration, or the wheel dragging the rotor along)
-    FromWheel,
-}
-
 /// States that feed back (torque, rotor speed, twist); the impulse states only accumulate.
 const NC: usize = 3;
 
@@ -241,10 +234,10 @@ pub struct DriveUnit {
     pub x: State,
     /// torque command at the rotor held since the last control tick, N m
     pub cmd: f64,
-    /// discretization for a whole control tick, per [`Flow`] (both the same when lossless)
-    tick: [Discrete; 2],
+    /// discretization for a whole control tick, per [`Flow`] (all the same when lossless)
+    tick: [Discrete; 3],
     /// the last other segment length used (final partial ticks repeat from step to step)
-    other: [Discrete; 2],
+    other: [Discrete; 3],
 }
 
 impl DriveUnit {
@@ -267,12 +260,12 @@ impl DriveUnit {
     }
 
     /// The discretizations over `h` for both directions of flow.
-    fn both(physics: &Physics, h: f64) -> [Discrete; 2] {
+    fn both(physics: &Physics, h: f64) -> [Discrete; 3] {
         let to_wheel = physics.discretize_flow(h, Flow::ToWheel);
         if physics.driveline().lossless() {
-            [to_wheel, to_wheel]
+            [to_wheel; 3]
         } else {
-            [to_wheel, physics.discretize_flow(h, Flow::FromWheel)]
+            [to_wheel, physics.discretize_flow(h, Flow::FromWheel), physics.discretize_flow(h, Flow::Still)]
         }
     }
 
@@ -298,10 +291,9 @@ impl DriveUnit {
     /// segment's start, held over it.
     // out of line: the report's lossless transmission never takes it
     #[inline(never)]
-    fn lossy_step(p: &Physics, dl: &Driveline, d: &[Discrete; 2], x: &State, cmd: f64, w_w: f64) -> State {
-        let t_s = p.shaft_torque(x, w_w);
-        let k = if t_s * x[1] >= 0.0 { 0 } else { 1 };
-        d[k].apply_drag(x, cmd, w_w, -dl.rotor_drag(x[1]))
+    fn lossy_step(p: &Physics, dl: &Driveline, d: &[Discrete; 3], x: &State, cmd: f64, w_w: f64) -> State {
+        let flow = dl.flow(p.shaft_torque(x, w_w), x[1]);
+        d[flow as usize].apply_drag(x, cmd, w_w, -dl.rotor_drag(x[1]))
     }
 
     /// Rotor torque (N m) and speed (rad/s).
@@ -459,10 +451,10 @@ mod tests {
     }
 
     #[test]
-    fn lossy_discretization_matches_fine_rk4_in_both_directions_of_flow() {
+    fn lossy_discretization_matches_fine_rk4_in_every_direction_of_flow() {
         let p = lossy();
         let x0 = moving_state();
-        for flow in [Flow::ToWheel, Flow::FromWheel] {
+        for flow in [Flow::ToWheel, Flow::FromWheel, Flow::Still] {
             let (a, b) = p.continuous_flow(flow);
             let u = SVector::<f64, 3>::new(220.0, 31.0, -p.driveline().rotor_drag(x0[1]));
             let h = 1e-3;
@@ -508,6 +500,26 @@ mod tests {
             let p_shaft = t_s * 50.0;
             assert!((p_rotor - p_shaft - p.driveline_loss(&du.x, 50.0)).abs() < 1e-6 * p_rotor.abs());
         }
+    }
+
+    #[test]
+    fn regression_a_torque_held_against_a_locked_wheel_settles_with_losses() {
+        // η < 1 and a locked wheel: the rotor creeps around 0 while the shaft holds the torque;
+        // deciding the flow by the sign of T_s·ω alone flipped the factor every step (the two have
+        // no common equilibrium) and the rotor chattered at ±0.04 rad/s. The still band holds it.
+        let p = lossy();
+        let mut du = DriveUnit::new(p, 1e-3, 0.0);
+        du.cmd = 89.0;
+        let mut speeds = Vec::new();
+        for _ in 0..3000 {
+            du.advance(1e-3, 0.0);
+            speeds.push(du.speed());
+        }
+        let late = &speeds[2000..];
+        let swing = late.iter().fold(0.0f64, |a, w| a.max(w.abs()));
+        assert!(swing < 1e-6, "rotor still moves {swing} rad/s");
+        assert!((p.shaft_torque(&du.x, 0.0) - 9.0 * 89.0).abs() < 1e-6);
+        assert!(p.body_torque(&du.x, 0.0).is_finite());
     }
 
     #[test]

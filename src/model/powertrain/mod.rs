@@ -54,10 +54,6 @@ pub struct Powertrain {
     unit_loss: [f64; MAX_UNITS],
     /// J since initialization: the integral of all losses (0 when lossless)
     loss_energy: f64,
-    /// W, all losses at the state and the wheel speeds of the last segment's end
-    loss_now: f64,
-    /// the wheel speeds `loss_now` is for (NaN: none)
-    loss_speed: [f64; 4],
 }
 
 /// Output slot (positions F R FL FR RL RR) of unit `k` of axle `a`.
@@ -137,12 +133,25 @@ impl Powertrain {
             power_now: 0.0,
             unit_loss: [0.0; MAX_UNITS],
             loss_energy: 0.0,
-            loss_now: 0.0,
-            loss_speed: *wheel_speed,
         };
         pt.refresh();
-        pt.loss_now = pt.total_loss(wheel_speed);
         pt
+    }
+
+    /// Takes the motors' (tunable) sizes for the loss maps from `p`, and what depends on them at
+    /// the present state when they changed: called before every step, so a parameter set
+    /// between steps counts from the next segment on, in an instance and in one restored from
+    /// its state alike.
+    pub fn update_scales(&mut self, p: &Params) {
+        if !self.lossy {
+            return;
+        }
+        let scales = [LossScale::of(&p.front.motor), LossScale::of(&p.rear.motor)];
+        if scales[0] != self.losses[0].1 || scales[1] != self.losses[1].1 {
+            self.losses[0].1 = scales[0];
+            self.losses[1].1 = scales[1];
+            self.refresh();
+        }
     }
 
     /// All losses (W) at the present state and wheel speeds `wheel_speed`: the motors' and
@@ -212,7 +221,9 @@ impl Powertrain {
         for (axle, (map, m)) in self.axles.iter().zip(&self.losses) {
             for u in axle.units() {
                 let dl = &u.dl;
-                let drag = dl.rotor_drag(u.speed()) * u.speed();
+                // the drag at the rotor without its fade: at least what the exact sum takes at the
+                // axle's mean speed
+                let drag = (dl.drag / dl.ratio) * u.speed().abs();
                 prop_low += ((pd - map.max_loss_w(m) - drag) * dl.eta).max(0.0);
             }
         }
@@ -234,7 +245,8 @@ impl Powertrain {
             let dl = &units[0].dl;
             let drag = dl.rotor_drag(w) * w;
             prop += k * ((pm - drag) * dl.eta).max(0.0);
-            regen += k * (pg / dl.eta + drag);
+            // the wheel gives through the gear (η) what the rotor's generating and the drag take
+            regen += k * (pg + drag) / dl.eta;
         }
         (if prop_done { prop_low } else { prop }, if regen_done { p_charge } else { -regen })
     }
@@ -311,10 +323,6 @@ impl Powertrain {
         p_discharge: f64,
         p_charge: f64,
     ) {
-        if self.lossy {
-            self.losses[0].1 = LossScale::of(&p.front.motor);
-            self.losses[1].1 = LossScale::of(&p.rear.motor);
-        }
         // Requested power per unit: what the motor would deliver of its request on its own
         // limits, so a share of the battery limit that a motor could not use is not lost.
         let mut p_req = [0.0; MAX_UNITS];
@@ -386,6 +394,8 @@ impl Powertrain {
     /// Integrates all units over `h` seconds against the held wheel speeds.
     pub fn advance(&mut self, h: f64, wheel_speed: &[f64; 4]) {
         let p0 = self.power_now;
+        // the losses at the segment's start, at the wheel speeds held over it
+        let l0 = self.total_loss(wheel_speed);
         for (a, axle) in self.axles.iter_mut().enumerate() {
             let w = pair(wheel_speed, a);
             let ws = [axle.unit_wheel_speed(0, w), axle.unit_wheel_speed(1, w)];
@@ -399,10 +409,7 @@ impl Powertrain {
         self.energy += 0.5 * (p0 + p1) * h;
         self.battery.advance(h, p0, p1);
         if self.has_losses() {
-            let l1 = self.total_loss(wheel_speed);
-            self.loss_energy += 0.5 * (self.loss_now + l1) * h;
-            self.loss_now = l1;
-            self.loss_speed = *wheel_speed;
+            self.loss_energy += 0.5 * (l0 + self.total_loss(wheel_speed)) * h;
         }
     }
 
@@ -460,14 +467,7 @@ impl Powertrain {
             }
         }
         out.battery_power = self.power_now;
-        // the losses of the last segment's end, unless the host has set other wheel speeds since
-        out.power_loss = if !self.has_losses() {
-            0.0
-        } else if *wheel_speed == self.loss_speed {
-            self.loss_now
-        } else {
-            self.total_loss(wheel_speed)
-        };
+        out.power_loss = self.total_loss(wheel_speed);
         out.battery_energy = self.energy;
         out.loss_energy = self.loss_energy;
         let t = self.battery.terminal(out.battery_power);
@@ -479,7 +479,7 @@ impl Powertrain {
 }
 
 /// The number of drive units, then per unit its state and held command, then the energy, the
-/// loss energy and the losses at the last segment's end, and the battery's state of charge.
+/// loss energy and the battery's state of charge.
 impl Snapshot for Powertrain {
     fn save(&self, w: &mut Writer) {
         let n: usize = self.axles.iter().map(Axle::n_motor).sum();
@@ -492,7 +492,6 @@ impl Snapshot for Powertrain {
         }
         w.f64(self.energy);
         w.f64(self.loss_energy);
-        w.f64(self.loss_now);
         self.battery.save(w);
     }
 
@@ -510,8 +509,6 @@ impl Snapshot for Powertrain {
         }
         self.energy = r.f64()?;
         self.loss_energy = r.f64()?;
-        self.loss_now = r.f64()?;
-        self.loss_speed = [f64::NAN; 4];
         self.battery.restore(r)?;
         self.refresh();
         Ok(())

@@ -5,14 +5,29 @@
 //! lose power, both 1 / 0 by default so the report's model is unchanged:
 //! - `PTparams.<Axle>.Trans_efficiency` η, applied in the direction the power flows: the gear
 //!   takes T_out / (η · ratio) from the rotor when it drives the wheel (T_out · ω ≥ 0) and gives
-//!   it η · T_out / ratio when the wheel drives it (regeneration);
+//!   it η · T_out / ratio when the wheel drives it (regeneration). Below [`DRAG_FADE_SPEED`] at
+//!   the wheel the gear counts as still and passes the torque without loss (the power it carries
+//!   is near 0 there): without that, a torque held against a stopped wheel would flip the
+//!   direction with every sign change of the rotor's creep, and the two factors have no common
+//!   equilibrium;
 //! - `PTparams.<Axle>.DragTorque` D, bearing and gear drag referred to the wheels (the sum over
 //!   the axle's wheels; a two-motor axle gives each unit half): D / ratio at the rotor, opposing
 //!   its rotation and fading linearly to 0 below [`DRAG_FADE_SPEED`] so it stays continuous
 //!   through standstill.
 
-/// Wheel-side speed (rad/s) below which the drag fades linearly to 0.
+/// Wheel-side speed (rad/s) below which the drag fades linearly to 0 and the gear counts as still.
 pub const DRAG_FADE_SPEED: f64 = 0.1;
+
+/// Direction of the power through the transmission.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Flow {
+    /// from the rotor to the wheel (motoring, and any case where the shaft torque is 0)
+    ToWheel = 0,
+    /// from the wheel to the rotor (regeneration, or the wheel dragging the rotor along)
+    FromWheel = 1,
+    /// the gear (nearly) still: below [`DRAG_FADE_SPEED`] at the wheel, torque passes without loss
+    Still = 2,
+}
 
 /// Speed on the driveshaft side for rotor speed `w_motor`.
 pub fn output_speed(ratio: f64, w_motor: f64) -> f64 {
@@ -56,14 +71,30 @@ impl Driveline {
         self.eta == 1.0 && self.drag == 0.0
     }
 
-    /// Torque the gear takes from the rotor per N m of `t_out`/ratio at rotor speed `w_motor`:
-    /// 1/η while power flows to the wheel, η while it flows back.
-    pub fn flow_factor(&self, t_out: f64, w_motor: f64) -> f64 {
-        if t_out * w_motor >= 0.0 {
-            self.inv_eta
+    /// The direction of flow for shaft torque `t_out` at rotor speed `w_motor`.
+    pub fn flow(&self, t_out: f64, w_motor: f64) -> Flow {
+        if (w_motor * self.inv_fade).abs() < 1.0 {
+            Flow::Still
+        } else if t_out * w_motor >= 0.0 {
+            Flow::ToWheel
         } else {
-            self.eta
+            Flow::FromWheel
         }
+    }
+
+    /// Torque the gear takes from the rotor per N m of `t_out`/ratio in direction `flow`: 1/η
+    /// while power flows to the wheel, η while it flows back, 1 while still.
+    pub fn factor(&self, flow: Flow) -> f64 {
+        match flow {
+            Flow::ToWheel => self.inv_eta,
+            Flow::FromWheel => self.eta,
+            Flow::Still => 1.0,
+        }
+    }
+
+    /// [`Driveline::factor`] at shaft torque `t_out` and rotor speed `w_motor`.
+    pub fn flow_factor(&self, t_out: f64, w_motor: f64) -> f64 {
+        self.factor(self.flow(t_out, w_motor))
     }
 
     /// The drag at the rotor, N m, with the sign of `w_motor` (it opposes the rotation).
@@ -90,12 +121,8 @@ impl Driveline {
             return t * self.ratio;
         }
         let net = t - self.rotor_drag(w_motor);
-        let s = net * self.ratio;
-        if net * w_motor >= 0.0 {
-            s * self.eta
-        } else {
-            s * self.inv_eta
-        }
+        // the inverse of the factor: net·ratio/f, with the flow of the result (of net's sign)
+        net * self.ratio / self.factor(self.flow(net, w_motor))
     }
 
     /// Power (W, ≥ 0) lost in the gear and to the drag at shaft torque `t_out` and rotor speed
@@ -148,6 +175,10 @@ mod tests {
             assert!((back - tq).abs() < 1e-9, "{tq} {wm}: {back}");
             assert!(d.power_loss(tq, wm) >= 0.0);
         }
+        // below the fade speed the gear is still: no loss, torque straight through
+        assert_eq!(d.flow(1800.0, 0.5), Flow::Still);
+        assert_eq!(d.flow_factor(-1800.0, -0.5), 1.0);
+        assert_eq!(d.flow(1800.0, 0.9), Flow::ToWheel);
         // the drag fades to 0 through standstill, continuous
         assert_eq!(d.rotor_drag(0.0), 0.0);
         assert!((d.rotor_drag(-9.0 * DRAG_FADE_SPEED) + 0.5).abs() < 1e-12);
