@@ -318,12 +318,14 @@ impl Powertrain {
         // Requested power per unit: what the motor would deliver of its request on its own
         // limits, so a share of the battery limit that a motor could not use is not lost.
         let mut p_req = [0.0; MAX_UNITS];
+        // per unit: the request at the rotor, and as the motor's own limits let it through
+        let mut t_rotor = [0.0; MAX_UNITS];
         let mut t_req = [0.0; MAX_UNITS];
         let mut n = 0;
         for (a, axle) in self.axles.iter().enumerate() {
             for (k, unit) in axle.units().iter().enumerate() {
-                let t = self.rotor_torque_for(unit, axle.unit_request(k, pair(req, a)));
-                t_req[n] = motor::apply(t, unit.speed(), own[n]);
+                t_rotor[n] = self.rotor_torque_for(unit, axle.unit_request(k, pair(req, a)));
+                t_req[n] = motor::apply(t_rotor[n], unit.speed(), own[n]);
                 p_req[n] = t_req[n] * unit.speed();
                 n += 1;
             }
@@ -348,21 +350,20 @@ impl Powertrain {
             }
         }
         let lim = power_limit::arbitrate(&p_req, n, p_discharge, p_charge, threshold);
-        let driveline_lossy = self.driveline_lossy;
         let mut u = 0;
         for (a, axle) in self.axles.iter_mut().enumerate() {
             let ap = axle_params(p, a);
-            let reqs: [f64; 2] = [axle.unit_request(0, pair(req, a)), axle.unit_request(1, pair(req, a))];
             let slots = [slot(axle, a, 0), slot(axle, a, 1)];
             let (map, scale) = &self.losses[a];
             for (k, unit) in axle.units_mut().iter_mut().enumerate() {
+                // unlimited shares (the battery does not bind): the torque on the own limits
+                if lim.motoring[u] == f64::INFINITY && lim.generating[u] == f64::INFINITY {
+                    unit.cmd = t_req[u];
+                    u += 1;
+                    continue;
+                }
                 let m = &derated(&ap.motor, derate[slots[k]]);
                 let w = unit.speed();
-                let t_req = if driveline_lossy {
-                    unit.dl.rotor_torque_for(reqs[k], w)
-                } else {
-                    transmission::input_torque(unit.physics.ratio, reqs[k])
-                };
                 // a share that covers the motor's own power with any loss changes nothing
                 let covered =
                     |map: &LossMap| lim.motoring[u] >= m.p_max + map.max_loss_w(scale) && lim.generating[u] >= m.p_max;
@@ -372,12 +373,11 @@ impl Powertrain {
                     mechanical_shares(map, scale, w, lim.motoring[u], lim.generating[u])
                 };
                 // the battery's share only matters when it is below the motor's own power
-                let lims = if pm < m.p_max || pg < m.p_max {
-                    motor::limits(m, w, m.p_max.min(pm), m.p_max.min(pg))
+                unit.cmd = if pm < m.p_max || pg < m.p_max {
+                    motor::apply(t_rotor[u], w, motor::limits(m, w, m.p_max.min(pm), m.p_max.min(pg)))
                 } else {
-                    own[u]
+                    t_req[u]
                 };
-                unit.cmd = motor::apply(t_req, w, lims);
                 u += 1;
             }
         }
