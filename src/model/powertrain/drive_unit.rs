@@ -125,14 +125,14 @@ impl Physics {
         let e = m.exp();
         // Nothing depends on the two impulse states (A's columns 3 and 4 are zero), so Φ's
         // columns 3 and 4 are unit columns: keep only columns 0..3 and the input columns.
-        let mut phi = [[0.0; NC]; NX];
-        let mut gamma = [[0.0; NU]; NX];
+        let mut phi = [[0.0; NX]; NC];
+        let mut gamma = [[0.0; NX]; NU];
         for r in 0..NX {
             for c in 0..NC {
-                phi[r][c] = e[(r, c)];
+                phi[c][r] = e[(r, c)];
             }
             for c in 0..NU {
-                gamma[r][c] = e[(r, NX + c)];
+                gamma[c][r] = e[(r, NX + c)];
             }
         }
         Discrete { h, phi, gamma }
@@ -198,25 +198,31 @@ pub enum Flow {
 /// States that feed back (torque, rotor speed, twist); the impulse states only accumulate.
 const NC: usize = 3;
 
-/// One exact discretization, stored by its structure: x⁺ᵣ = Σ_c Φ[r][c] x_c (c < 3)
-/// + Γ[r]·u, plus xᵣ itself for the impulse rows 3 and 4.
+/// One exact discretization, stored by its structure: x⁺ᵣ = Σ_c Φ[r][c] x_c (c < 3) plus
+/// Γ[r]·u, plus xᵣ itself for the impulse rows 3 and 4. Stored by columns (`phi[c][r]` is
+/// Φ[r][c], `gamma[c][r]` is Γ[r][c]), so a step is five scaled columns added up, row by row in
+/// the same order.
 #[derive(Clone, Copy, Debug)]
 pub struct Discrete {
     pub h: f64,
-    phi: [[f64; NC]; NX],
-    gamma: [[f64; NU]; NX],
+    phi: [[f64; NX]; NC],
+    gamma: [[f64; NX]; NU],
 }
 
 impl Discrete {
     /// x⁺ = Φ x + Γ [t_cmd, w_w, 0]: no drag (the report's lossless transmission).
     #[inline]
     pub fn apply(&self, x: &State, t_cmd: f64, w_w: f64) -> State {
+        let [p0, p1, p2] = &self.phi;
+        let [g0, g1, _] = &self.gamma;
         let mut out = State::zeros();
         for r in 0..NX {
-            let p = &self.phi[r];
-            let g = &self.gamma[r];
-            out[r] =
-                p[0] * x[0] + p[1] * x[1] + p[2] * x[2] + g[0] * t_cmd + g[1] * w_w + if r >= NC { x[r] } else { 0.0 };
+            out[r] = p0[r] * x[0]
+                + p1[r] * x[1]
+                + p2[r] * x[2]
+                + g0[r] * t_cmd
+                + g1[r] * w_w
+                + if r >= NC { x[r] } else { 0.0 };
         }
         out
     }
@@ -226,7 +232,7 @@ impl Discrete {
     pub fn apply_drag(&self, x: &State, t_cmd: f64, w_w: f64, t_d: f64) -> State {
         let mut out = self.apply(x, t_cmd, w_w);
         for r in 0..NX {
-            out[r] += self.gamma[r][2] * t_d;
+            out[r] += self.gamma[2][r] * t_d;
         }
         out
     }
