@@ -93,15 +93,16 @@ impl Axle {
         }
     }
 
-    /// Drive torques on [left, right] wheel.
-    pub fn wheel_torques(&self, w: [f64; 2]) -> [f64; 2] {
+    /// Drive torques on [left, right] wheel from the units' shaft torques `t_shaft` (unit order;
+    /// a one-motor axle's shaft is both half-shafts).
+    pub fn wheel_torques(&self, t_shaft: [f64; 2]) -> [f64; 2] {
         match self {
             Axle::Unpowered => [0.0, 0.0],
-            Axle::Single(u) => {
-                let t = 0.5 * u.physics.shaft_torque(&u.x, 0.5 * (w[0] + w[1]));
+            Axle::Single(_) => {
+                let t = 0.5 * t_shaft[0];
                 [t, t]
             }
-            Axle::Dual([l, r]) => [l.physics.shaft_torque(&l.x, w[0]), r.physics.shaft_torque(&r.x, w[1])],
+            Axle::Dual(_) => t_shaft,
         }
     }
 }

@@ -264,7 +264,18 @@ impl DriveUnit {
 
     /// Torque this unit exerts on the body at wheel speed `w_w` ([`Physics::body_torque`]).
     pub fn body_torque(&self, w_w: f64) -> f64 {
-        self.physics.body_torque_with(&self.dl, &self.x, w_w)
+        self.body_torque_for(self.shaft_torque(w_w))
+    }
+
+    /// Shaft torque (N m) at wheel speed `w_w`.
+    pub fn shaft_torque(&self, w_w: f64) -> f64 {
+        self.physics.shaft_torque(&self.x, w_w)
+    }
+
+    /// [`DriveUnit::body_torque`] from the shaft torque `t_s` at that wheel speed
+    /// ([`DriveUnit::shaft_torque`]).
+    pub fn body_torque_for(&self, t_s: f64) -> f64 {
+        -(t_s + self.physics.rotor_net_torque(&self.dl, &self.x, t_s))
     }
 
     /// Power lost in the transmission and to the drag (W, ≥ 0) at wheel speed `w_w`.

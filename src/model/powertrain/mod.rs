@@ -445,9 +445,8 @@ impl Powertrain {
         let mut n = 0;
         for (a, axle) in self.axles.iter().enumerate() {
             let w = pair(wheel_speed, a);
-            let t = axle.wheel_torques(w);
-            out.wheel_torque[2 * a] = t[0];
-            out.wheel_torque[2 * a + 1] = t[1];
+            // each unit's shaft torque, once for its wheels and its reaction on the body
+            let mut t_shaft = [0.0; 2];
             for (k, unit) in axle.units().iter().enumerate() {
                 let slot = slot(axle, a, k);
                 out.motor_torque[slot] = unit.torque();
@@ -456,8 +455,12 @@ impl Powertrain {
                     out.motor_power_loss[slot] = self.unit_loss[n];
                 }
                 n += 1;
-                out.body_torque += unit.body_torque(axle.unit_wheel_speed(k, w));
+                t_shaft[k] = unit.shaft_torque(axle.unit_wheel_speed(k, w));
+                out.body_torque += unit.body_torque_for(t_shaft[k]);
             }
+            let t = axle.wheel_torques(t_shaft);
+            out.wheel_torque[2 * a] = t[0];
+            out.wheel_torque[2 * a + 1] = t[1];
         }
         out.battery_power = self.power_now;
         // the losses of the last segment's end, unless the host has set other wheel speeds since
