@@ -335,8 +335,8 @@ impl Powertrain {
             // the battery's side: with the motor's and inverter's loss. The losses (≥ 0) can
             // only raise the motoring sum, by at most each map's largest loss, and only lower the
             // generating one: when the battery could not limit even so, they change nothing.
-            let pos: f64 = p_req[..n].iter().filter(|p| **p > 0.0).sum();
-            let neg: f64 = -p_req[..n].iter().filter(|p| **p < 0.0).sum::<f64>();
+            let (pos, neg) = power_limit::sums(&p_req[..n]);
+            let neg = -neg;
             let most: f64 =
                 (0..2).map(|a| self.losses[a].0.max_loss_w(&self.losses[a].1) * self.axles[a].n_motor() as f64).sum();
             if power_limit::could_limit(pos + most, neg, p_discharge, p_charge, threshold) {

@@ -30,8 +30,7 @@ pub struct UnitLimits {
 /// `p_discharge` > 0 and `p_charge` < 0 the battery limits.
 pub fn arbitrate(p_req: &[f64; MAX_UNITS], n: usize, p_discharge: f64, p_charge: f64, threshold: f64) -> UnitLimits {
     let mut out = UnitLimits { motoring: [f64::INFINITY; MAX_UNITS], generating: [f64::INFINITY; MAX_UNITS] };
-    let pos: f64 = p_req[..n].iter().filter(|p| **p > 0.0).sum();
-    let neg: f64 = p_req[..n].iter().filter(|p| **p < 0.0).sum();
+    let (pos, neg) = sums(&p_req[..n]);
     let dis = p_discharge.max(0.0);
     let chg = (-p_charge).max(0.0);
     let share_pos = pos > threshold * dis;
@@ -46,6 +45,20 @@ pub fn arbitrate(p_req: &[f64; MAX_UNITS], n: usize, p_discharge: f64, p_charge:
         }
     }
     out
+}
+
+/// The sums of the motoring (> 0) and of the generating (< 0) requests in `p_req`, in one pass
+/// (in order; 0 when there are none, NaN counts in neither).
+pub fn sums(p_req: &[f64]) -> (f64, f64) {
+    let (mut pos, mut neg) = (0.0, 0.0);
+    for &p in p_req {
+        if p > 0.0 {
+            pos += p;
+        } else if p < 0.0 {
+            neg += p;
+        }
+    }
+    (pos, neg)
 }
 
 /// Whether [`arbitrate`] could limit anything when the motoring requests sum to at most
