@@ -95,11 +95,26 @@ impl Guess {
     #[inline(always)]
     fn locate(&self, axis: &[f64], x: f64) -> (usize, f64) {
         if self.even {
-            let pos = ((x - self.first) * self.inv_step).clamp(0.0, self.last_pos);
+            let p = (x - self.first) * self.inv_step;
+            // `clamp(0.0, last_pos)` for the finite p, without its check of the bounds' order
+            let pos = if p < 0.0 {
+                0.0
+            } else if p > self.last_pos {
+                self.last_pos
+            } else {
+                p
+            };
             // i64 converts in one instruction each way; pos is in [0, 63]
             let i = (pos as i64).min(self.last_cell as i64);
             return (i as usize, pos - i as f64);
         }
+        self.locate_uneven(axis, x)
+    }
+
+    /// [`Guess::locate`] on an unevenly spaced axis: the guess checked, a search when it is wrong.
+    // out of line, so the even axes' lookups keep no registers for it
+    #[inline(never)]
+    fn locate_uneven(&self, axis: &[f64], x: f64) -> (usize, f64) {
         let x = x.clamp(axis[0], axis[axis.len() - 1]);
         // float → usize saturates, so this is always a valid cell
         let guess = (((x - self.first) * self.inv_step) as usize).min(self.last_cell);
@@ -184,7 +199,8 @@ impl LossMap {
             return None;
         }
         let w = w_radps.abs() * m.inv_w_max;
-        if !w.is_finite() {
+        // not finite (w ≥ 0 or NaN)
+        if !(w < f64::INFINITY) {
             return None;
         }
         let (cell, frac) = self.speed_guess.locate(&self.speed, w);
@@ -195,7 +211,8 @@ impl LossMap {
     #[inline(always)]
     fn loss_at(&self, m: &LossScale, s: &AtSpeed, t_nm: f64) -> f64 {
         let t = if s.backward { -t_nm } else { t_nm } * m.inv_t_max;
-        if !t.is_finite() {
+        // not finite
+        if !(t.abs() < f64::INFINITY) {
             return 0.0;
         }
         let (j, ft) = self.torque_guess.locate(&self.torque, t);
