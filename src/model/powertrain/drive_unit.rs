@@ -213,28 +213,42 @@ impl Discrete {
     /// x⁺ = Φ x + Γ [t_cmd, w_w, 0]: no drag (the report's lossless transmission).
     #[inline]
     pub fn apply(&self, x: &State, t_cmd: f64, w_w: f64) -> State {
+        let mut out = *x;
+        self.apply_to(&mut out, t_cmd, w_w);
+        out
+    }
+
+    /// [`Discrete::apply`] in place: `x` becomes x⁺.
+    #[inline]
+    pub fn apply_to(&self, x: &mut State, t_cmd: f64, w_w: f64) {
         let [p0, p1, p2] = &self.phi;
         let [g0, g1, _] = &self.gamma;
-        let mut out = State::zeros();
+        let old = *x;
         for r in 0..NX {
-            out[r] = p0[r] * x[0]
-                + p1[r] * x[1]
-                + p2[r] * x[2]
+            x[r] = p0[r] * old[0]
+                + p1[r] * old[1]
+                + p2[r] * old[2]
                 + g0[r] * t_cmd
                 + g1[r] * w_w
-                + if r >= NC { x[r] } else { 0.0 };
+                + if r >= NC { old[r] } else { 0.0 };
         }
-        out
     }
 
     /// x⁺ = Φ x + Γ [t_cmd, w_w, t_d] with `t_d` the (signed) drag input at the rotor.
     #[inline]
     pub fn apply_drag(&self, x: &State, t_cmd: f64, w_w: f64, t_d: f64) -> State {
-        let mut out = self.apply(x, t_cmd, w_w);
-        for r in 0..NX {
-            out[r] += self.gamma[2][r] * t_d;
-        }
+        let mut out = *x;
+        self.apply_drag_to(&mut out, t_cmd, w_w, t_d);
         out
+    }
+
+    /// [`Discrete::apply_drag`] in place: `x` becomes x⁺.
+    #[inline]
+    pub fn apply_drag_to(&self, x: &mut State, t_cmd: f64, w_w: f64, t_d: f64) {
+        self.apply_to(x, t_cmd, w_w);
+        for r in 0..NX {
+            x[r] += self.gamma[2][r] * t_d;
+        }
     }
 }
 
@@ -299,26 +313,34 @@ impl DriveUnit {
             &self.tick
         } else {
             if h != self.other[0].h {
-                self.other = Self::both(&self.physics, h);
+                self.rediscretize_other(h);
             }
             &self.other
         };
         let p = &self.physics;
-        self.x = if p.eta == 1.0 && p.drag == 0.0 {
-            d[0].apply(&self.x, self.cmd, w_w)
+        if p.eta == 1.0 && p.drag == 0.0 {
+            d[0].apply_to(&mut self.x, self.cmd, w_w);
         } else {
-            Self::lossy_step(p, &self.dl, d, &self.x, self.cmd, w_w)
-        };
+            Self::lossy_step(p, &self.dl, d, &mut self.x, self.cmd, w_w);
+        }
+    }
+
+    /// Discretizes the other segment length `h` (a new final partial tick).
+    // out of line: most segments are whole ticks or repeat the last other length
+    #[cold]
+    #[inline(never)]
+    fn rediscretize_other(&mut self, h: f64) {
+        self.other = Self::both(&self.physics, h);
     }
 
     /// One segment with a lossy transmission: the direction of flow and the drag at the
     /// segment's start, held over it.
     // out of line: the report's lossless transmission never takes it
     #[inline(never)]
-    fn lossy_step(p: &Physics, dl: &Driveline, d: &[Discrete; 2], x: &State, cmd: f64, w_w: f64) -> State {
+    fn lossy_step(p: &Physics, dl: &Driveline, d: &[Discrete; 2], x: &mut State, cmd: f64, w_w: f64) {
         let t_s = p.shaft_torque(x, w_w);
         let k = if t_s * x[1] >= 0.0 { 0 } else { 1 };
-        d[k].apply_drag(x, cmd, w_w, -dl.rotor_drag(x[1]))
+        d[k].apply_drag_to(x, cmd, w_w, -dl.rotor_drag(x[1]));
     }
 
     /// Rotor torque (N m) and speed (rad/s).
