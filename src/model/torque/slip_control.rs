@@ -242,15 +242,21 @@ impl SlipPid {
     ///
     /// `pd_scale` (in (0, 1]) multiplies the P and D gains: the speed schedule, [`pd_scale`].
     pub fn step_from(&mut self, w: &WheelSlip, dt_s: f64, params: &SlipControlParams, pd_scale: f64) -> f64 {
+        self.step_checked(w, checked_dt(dt_s), params, checked_gain(pd_scale))
+    }
+
+    /// [`SlipPid::step_from`] with the step `dt` ([`checked_dt`]) and the P and D gain scale `k`
+    /// ([`checked_gain`]) already checked: what [`SlipControl::step`] calls, having checked them
+    /// once per tick.
+    #[inline]
+    fn step_checked(&mut self, w: &WheelSlip, dt: f64, params: &SlipControlParams, k: f64) -> f64 {
         let WheelSlip { slip, allowed, request_nm, applied_nm } = *w;
-        let k = if pd_scale.is_finite() && pd_scale > 0.0 { pd_scale.min(1.0) } else { 1.0 };
         let slip = if slip.is_nan() { 0.0 } else { slip };
         if request_nm.is_nan() || request_nm <= 0.0 {
             self.clear();
             return SC_INACTIVE;
         }
         let e = slip - allowed;
-        let dt = if dt_s.is_finite() && dt_s > 0.0 { dt_s } else { 0.0 };
         let d = match self.prev_slip {
             Some(prev) if dt > 0.0 => k * params.sc_d * (slip - prev) / dt,
             _ => 0.0,
@@ -288,6 +294,24 @@ impl SlipPid {
             return SC_INACTIVE;
         }
         (request_nm - reduction).max(0.0).min(request_nm)
+    }
+}
+
+/// The control step [s] a controller integrates with: `dt_s` when finite and > 0, else 0.
+fn checked_dt(dt_s: f64) -> f64 {
+    if dt_s.is_finite() && dt_s > 0.0 {
+        dt_s
+    } else {
+        0.0
+    }
+}
+
+/// The P and D gain scale a controller uses: `pd_scale` in (0, 1] (above 1: 1), else 1.
+fn checked_gain(pd_scale: f64) -> f64 {
+    if pd_scale.is_finite() && pd_scale > 0.0 {
+        pd_scale.min(1.0)
+    } else {
+        1.0
     }
 }
 
@@ -358,11 +382,15 @@ impl SlipControl {
             self.reset();
             return out;
         }
-        let scale: [f64; 4] = if params.gain_schedule_speed_mps > 0.0 {
+        let schedule = params.gain_schedule_speed_mps > 0.0;
+        let scale: [f64; 4] = if schedule {
             std::array::from_fn(|i| pd_scale((w[i] * rad).abs().max(v[i].abs()).max(vmin), params))
         } else {
             [1.0; 4]
         };
+        // checked once per tick (the fixed gains' scale 1 passes the check as it is)
+        let gain = |s: f64| if schedule { checked_gain(s) } else { 1.0 };
+        let dt = checked_dt(dt_s);
         let allowed = allowed_slip(inputs.pedal, params);
         let req = &inputs.request_nm;
         for (axle, &n) in n_motor.iter().enumerate() {
@@ -379,7 +407,7 @@ impl SlipControl {
                     let applied = 0.5 * (inputs.applied_nm[l] + inputs.applied_nm[r]);
                     let s = if request < 0.0 { slip[l].min(slip[r]) } else { slip[l].max(slip[r]) };
                     let w = WheelSlip { slip: s, allowed, request_nm: request, applied_nm: applied };
-                    let (t, a) = wheel(&mut self.pid[l], &w, dt_s, params, scale[l].min(scale[r]));
+                    let (t, a) = wheel(&mut self.pid[l], &w, dt, params, gain(scale[l].min(scale[r])));
                     self.pid[r].reset();
                     out.torque_nm[l] = t;
                     out.torque_nm[r] = t;
@@ -390,7 +418,7 @@ impl SlipControl {
                     for i in [l, r] {
                         let w =
                             WheelSlip { slip: slip[i], allowed, request_nm: req[i], applied_nm: inputs.applied_nm[i] };
-                        (out.torque_nm[i], out.active[i]) = wheel(&mut self.pid[i], &w, dt_s, params, scale[i]);
+                        (out.torque_nm[i], out.active[i]) = wheel(&mut self.pid[i], &w, dt, params, gain(scale[i]));
                     }
                 }
             }
@@ -402,8 +430,9 @@ impl SlipControl {
 /// One controller on one wheel (or one-motor axle): traction slip control for a propulsion
 /// request, braking-slip control for a regeneration request (with `SC_regen_active`), the
 /// mirror image on magnitudes. A change of direction starts a fresh controller. Returns the
-/// torque and whether the controller is active.
-fn wheel(pid: &mut SlipPid, w: &WheelSlip, dt_s: f64, params: &SlipControlParams, pd_scale: f64) -> (f64, bool) {
+/// torque and whether the controller is active. `dt` and the gain scale `k` are checked
+/// ([`checked_dt`], [`checked_gain`]).
+fn wheel(pid: &mut SlipPid, w: &WheelSlip, dt: f64, params: &SlipControlParams, k: f64) -> (f64, bool) {
     let braking = w.request_nm < 0.0;
     if braking && !params.sc_regen_active {
         pid.reset();
@@ -421,14 +450,14 @@ fn wheel(pid: &mut SlipPid, w: &WheelSlip, dt_s: f64, params: &SlipControlParams
             request_nm: -w.request_nm,
             applied_nm: -w.applied_nm,
         };
-        let t = pid.step_from(&m, dt_s, params, pd_scale);
+        let t = pid.step_checked(&m, dt, params, k);
         if t == SC_INACTIVE {
             (SC_INACTIVE, false)
         } else {
             (-t, true)
         }
     } else {
-        let t = pid.step_from(w, dt_s, params, pd_scale);
+        let t = pid.step_checked(w, dt, params, k);
         (t, t != SC_INACTIVE)
     }
 }
