@@ -103,7 +103,7 @@ fn mechanical_shares(map: &LossMap, m: &LossScale, w: f64, p_motoring: f64, p_ge
 // out of line: the report's lossless transmission never takes it
 #[inline(never)]
 fn wheel_torques_through(dl: &transmission::Driveline, forward: f64, backward: f64, w: f64) -> (f64, f64) {
-    (dl.shaft_torque_for(forward, w), dl.shaft_torque_for(-backward, w))
+    dl.shaft_torques_for(forward, -backward, w)
 }
 
 fn pair(w: &[f64; 4], axle: usize) -> [f64; 2] {

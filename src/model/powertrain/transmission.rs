@@ -89,7 +89,21 @@ impl Driveline {
         if self.lossless() {
             return t * self.ratio;
         }
-        let net = t - self.rotor_drag(w_motor);
+        self.shaft_torque_of_net(t - self.rotor_drag(w_motor), w_motor)
+    }
+
+    /// [`Driveline::shaft_torque_for`] of two rotor torques `t1`, `t2` at one rotor speed (the
+    /// drag taken once).
+    pub fn shaft_torques_for(&self, t1: f64, t2: f64, w_motor: f64) -> (f64, f64) {
+        if self.lossless() {
+            return (t1 * self.ratio, t2 * self.ratio);
+        }
+        let drag = self.rotor_drag(w_motor);
+        (self.shaft_torque_of_net(t1 - drag, w_motor), self.shaft_torque_of_net(t2 - drag, w_motor))
+    }
+
+    /// The steady shaft torque of the net rotor torque `net` (after the drag) through the gear.
+    fn shaft_torque_of_net(&self, net: f64, w_motor: f64) -> f64 {
         let s = net * self.ratio;
         if net * w_motor >= 0.0 {
             s * self.eta
