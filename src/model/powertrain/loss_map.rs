@@ -56,6 +56,8 @@ pub struct LossMap {
     speed_guess: Guess,
     /// the largest value of `loss`
     max_share: f64,
+    /// both axes evenly spaced (the lookups take the short path)
+    even: bool,
     /// per cell (j, i) at `j * (speed.len() − 1) + i`: its corners' values
     /// [(j, i), (j, i + 1), (j + 1, i), (j + 1, i + 1)], so a lookup reads one entry
     cells: Vec<[f64; 4]>,
@@ -91,10 +93,11 @@ impl Guess {
         Guess { first, inv_step: 1.0 / step, last_cell: n - 2, last_pos: (n - 1) as f64, even }
     }
 
-    /// The cell of `x` (finite; clamped to the axis) and the fraction in it.
+    /// The cell of `x` (finite; clamped to the axis) and the fraction in it. `EVEN`: the caller
+    /// knows the axis is evenly spaced.
     #[inline(always)]
-    fn locate(&self, axis: &[f64], x: f64) -> (usize, f64) {
-        if self.even {
+    fn locate<const EVEN: bool>(&self, axis: &[f64], x: f64) -> (usize, f64) {
+        if EVEN || self.even {
             let p = (x - self.first) * self.inv_step;
             // `clamp(0.0, last_pos)` for the finite p, without its check of the bounds' order
             let pos = if p < 0.0 {
@@ -160,7 +163,8 @@ impl LossMap {
             .flat_map(|j| (0..n - 1).map(move |i| (j, i)))
             .map(|(j, i)| [at(j, i), at(j, i + 1), at(j + 1, i), at(j + 1, i + 1)])
             .collect();
-        Ok(LossMap { torque, speed, loss, torque_guess, speed_guess, max_share, cells })
+        let even = torque_guess.even && speed_guess.even;
+        Ok(LossMap { torque, speed, loss, torque_guess, speed_guess, max_share, even, cells })
     }
 
     /// Whether the map is empty (lossless).
@@ -177,8 +181,24 @@ impl LossMap {
     // not inlined: the lossless model (no map) never calls it, and inlined it slows that path
     #[inline(never)]
     pub fn loss_w(&self, m: &LossScale, t_nm: f64, w_radps: f64) -> f64 {
-        match self.at_speed(m, w_radps) {
-            Some(s) => self.loss_at(m, &s, t_nm),
+        if self.even {
+            self.loss_w_on::<true>(m, t_nm, w_radps)
+        } else {
+            self.loss_w_uneven(m, t_nm, w_radps)
+        }
+    }
+
+    /// [`LossMap::loss_w`] with an uneven axis (or no map).
+    // out of line: the even maps' lookups stay free of calls (no registers to save)
+    #[inline(never)]
+    fn loss_w_uneven(&self, m: &LossScale, t_nm: f64, w_radps: f64) -> f64 {
+        self.loss_w_on::<false>(m, t_nm, w_radps)
+    }
+
+    #[inline(always)]
+    fn loss_w_on<const EVEN: bool>(&self, m: &LossScale, t_nm: f64, w_radps: f64) -> f64 {
+        match self.at_speed::<EVEN>(m, w_radps) {
+            Some(s) => self.loss_at::<EVEN>(m, &s, t_nm),
             None => 0.0,
         }
     }
@@ -186,15 +206,31 @@ impl LossMap {
     /// The losses [W] of motor `m` at two torques at one speed (one speed lookup).
     #[inline(never)]
     pub fn loss_pair_w(&self, m: &LossScale, t1_nm: f64, t2_nm: f64, w_radps: f64) -> (f64, f64) {
-        match self.at_speed(m, w_radps) {
-            Some(s) => (self.loss_at(m, &s, t1_nm), self.loss_at(m, &s, t2_nm)),
+        if self.even {
+            self.loss_pair_w_on::<true>(m, t1_nm, t2_nm, w_radps)
+        } else {
+            self.loss_pair_w_uneven(m, t1_nm, t2_nm, w_radps)
+        }
+    }
+
+    /// [`LossMap::loss_pair_w`] with an uneven axis (or no map).
+    #[inline(never)]
+    fn loss_pair_w_uneven(&self, m: &LossScale, t1_nm: f64, t2_nm: f64, w_radps: f64) -> (f64, f64) {
+        self.loss_pair_w_on::<false>(m, t1_nm, t2_nm, w_radps)
+    }
+
+    #[inline(always)]
+    fn loss_pair_w_on<const EVEN: bool>(&self, m: &LossScale, t1_nm: f64, t2_nm: f64, w_radps: f64) -> (f64, f64) {
+        match self.at_speed::<EVEN>(m, w_radps) {
+            Some(s) => (self.loss_at::<EVEN>(m, &s, t1_nm), self.loss_at::<EVEN>(m, &s, t2_nm)),
             None => (0.0, 0.0),
         }
     }
 
     /// The speed's cell for motor `m` (None: no loss, the map is empty or the input not finite).
+    /// `EVEN`: both axes are evenly spaced (the map's `even`).
     #[inline(always)]
-    fn at_speed(&self, m: &LossScale, w_radps: f64) -> Option<AtSpeed> {
+    fn at_speed<const EVEN: bool>(&self, m: &LossScale, w_radps: f64) -> Option<AtSpeed> {
         if self.loss.is_empty() || !m.valid {
             return None;
         }
@@ -203,19 +239,19 @@ impl LossMap {
         if !(w < f64::INFINITY) {
             return None;
         }
-        let (cell, frac) = self.speed_guess.locate(&self.speed, w);
+        let (cell, frac) = self.speed_guess.locate::<EVEN>(&self.speed, w);
         Some(AtSpeed { cell, frac, backward: w_radps < 0.0 })
     }
 
     /// Bilinear loss [W] at rotor torque `t_nm` at the speed `s`.
     #[inline(always)]
-    fn loss_at(&self, m: &LossScale, s: &AtSpeed, t_nm: f64) -> f64 {
+    fn loss_at<const EVEN: bool>(&self, m: &LossScale, s: &AtSpeed, t_nm: f64) -> f64 {
         let t = if s.backward { -t_nm } else { t_nm } * m.inv_t_max;
         // not finite
         if !(t.abs() < f64::INFINITY) {
             return 0.0;
         }
-        let (j, ft) = self.torque_guess.locate(&self.torque, t);
+        let (j, ft) = self.torque_guess.locate::<EVEN>(&self.torque, t);
         let (i, fw) = (s.cell, s.frac);
         let c = &self.cells[j * (self.speed.len() - 1) + i];
         let lo = c[0] + fw * (c[1] - c[0]);
