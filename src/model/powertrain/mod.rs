@@ -229,7 +229,12 @@ impl Powertrain {
                 continue;
             }
             let k = units.len() as f64;
-            let w = units.iter().map(DriveUnit::speed).sum::<f64>() / k;
+            // the mean speed (the sum in order, as `Iterator::sum` adds them)
+            let w = match units {
+                [u] => u.speed() / k,
+                [l, r] => (l.speed() + r.speed()) / k,
+                _ => units.iter().map(DriveUnit::speed).sum::<f64>() / k,
+            };
             let (pm, pg) = if map.is_empty() { (pd, pc) } else { mechanical_shares(map, m, w, pd, pc) };
             let dl = &units[0].dl;
             let drag = dl.rotor_drag(w) * w;
