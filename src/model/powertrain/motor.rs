@@ -44,7 +44,10 @@ pub fn limits(p: &MotorParams, w: f64, p_motoring: f64, p_generating: f64) -> (f
 /// The request `t_req` clamped to `lims` = (motoring, generating) at rotor speed `w`. At
 /// standstill the mechanical power is 0 whatever the torque: it counts as motoring.
 pub fn apply(t_req: f64, w: f64, lims: (f64, f64)) -> f64 {
-    if t_req == 0.0 || !t_req.is_finite() {
+    // 0, ±∞ and NaN give no torque: |t| in (0, MAX] fails for each (two float compares, fewer
+    // instructions than the bit test of is_finite)
+    let a = t_req.abs();
+    if !(a > 0.0 && a <= f64::MAX) {
         return 0.0;
     }
     let lim = if t_req * w >= 0.0 { lims.0 } else { lims.1 };
