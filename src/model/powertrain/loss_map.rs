@@ -235,28 +235,30 @@ impl LossMap {
             return None;
         }
         let w = w_radps.abs() * m.inv_w_max;
-        // not finite (w ≥ 0 or NaN)
-        if !(w < f64::INFINITY) {
-            return None;
+        // finite (w is ≥ 0 or NaN): one float compare
+        if w < f64::INFINITY {
+            let (cell, frac) = self.speed_guess.locate::<EVEN>(&self.speed, w);
+            Some(AtSpeed { cell, frac, backward: w_radps < 0.0 })
+        } else {
+            None
         }
-        let (cell, frac) = self.speed_guess.locate::<EVEN>(&self.speed, w);
-        Some(AtSpeed { cell, frac, backward: w_radps < 0.0 })
     }
 
     /// Bilinear loss [W] at rotor torque `t_nm` at the speed `s`.
     #[inline(always)]
     fn loss_at<const EVEN: bool>(&self, m: &LossScale, s: &AtSpeed, t_nm: f64) -> f64 {
         let t = if s.backward { -t_nm } else { t_nm } * m.inv_t_max;
-        // not finite
-        if !(t.abs() < f64::INFINITY) {
-            return 0.0;
+        // finite: a float compare on |t|
+        if t.abs() < f64::INFINITY {
+            let (j, ft) = self.torque_guess.locate::<EVEN>(&self.torque, t);
+            let (i, fw) = (s.cell, s.frac);
+            let c = &self.cells[j * (self.speed.len() - 1) + i];
+            let lo = c[0] + fw * (c[1] - c[0]);
+            let hi = c[2] + fw * (c[3] - c[2]);
+            m.p_max * (lo + ft * (hi - lo))
+        } else {
+            0.0
         }
-        let (j, ft) = self.torque_guess.locate::<EVEN>(&self.torque, t);
-        let (i, fw) = (s.cell, s.frac);
-        let c = &self.cells[j * (self.speed.len() - 1) + i];
-        let lo = c[0] + fw * (c[1] - c[0]);
-        let hi = c[2] + fw * (c[3] - c[2]);
-        m.p_max * (lo + ft * (hi - lo))
     }
 
     /// Appends the map to an FMU state (the node counts, then the values).
