@@ -313,6 +313,9 @@ pub struct ThrottleMap {
     speed_kmh: Vec<f64>,
     /// `values[j * speed_kmh.len() + i]` = request at `pedal[j]`, `speed_kmh[i]`.
     values: Vec<f64>,
+    /// per cell (j, i), row by row: its corners [(j, i), (j, i + 1), (j + 1, i), (j + 1, i + 1)],
+    /// so a lookup reads one entry
+    cells: Vec<[f64; 4]>,
     /// The cells of the last lookup (pedal, speed): the inputs move little from one tick to
     /// the next, so the search usually ends at once.
     hint: Hint,
@@ -388,7 +391,13 @@ impl ThrottleMap {
                 }
             }
         }
-        Ok(Self { pedal, speed_kmh, values, hint: Hint::default() })
+        let n = speed_kmh.len();
+        let at = |j: usize, i: usize| values[j * n + i];
+        let cells = (0..pedal.len() - 1)
+            .flat_map(|j| (0..n - 1).map(move |i| (j, i)))
+            .map(|(j, i)| [at(j, i), at(j, i + 1), at(j + 1, i), at(j + 1, i + 1)])
+            .collect();
+        Ok(Self { pedal, speed_kmh, values, cells, hint: Hint::default() })
     }
 
     /// Acceleration request [-] (fraction of available torque) at `pedal`
@@ -402,8 +411,9 @@ impl ThrottleMap {
         let (j, tp) = locate(&self.pedal, p, hj);
         let (i, tv) = locate(&self.speed_kmh, v, hi);
         self.hint.0.set((j, i));
-        let r0 = lerp_ab(self.node(j, i), self.node(j, i + 1), tv);
-        let r1 = lerp_ab(self.node(j + 1, i), self.node(j + 1, i + 1), tv);
+        let c = &self.cells[j * (self.speed_kmh.len() - 1) + i];
+        let r0 = lerp_ab(c[0], c[1], tv);
+        let r1 = lerp_ab(c[2], c[3], tv);
         lerp_t(r0, r1, tp)
     }
 
