@@ -379,7 +379,7 @@ impl Powertrain {
                 };
                 // the battery's share only matters when it is below the motor's own power
                 unit.cmd = if pm < m.p_max || pg < m.p_max {
-                    motor::apply(t_rotor[u], w, motor::limits(m, w, m.p_max.min(pm), m.p_max.min(pg)))
+                    motor::command(m, t_rotor[u], w, m.p_max.min(pm), m.p_max.min(pg))
                 } else {
                     t_req[u]
                 };

@@ -29,7 +29,35 @@ pub const SPEED_FADE: f64 = 0.02;
 /// rotor speed `w` (rad/s), with the power limits `p_motoring` and `p_generating` (W, ≥ 0) already
 /// combined from the motor's own `P_max_EM` and the battery arbitration.
 pub fn command(p: &MotorParams, t_req: f64, w: f64, p_motoring: f64, p_generating: f64) -> f64 {
-    apply(t_req, w, limits(p, w, p_motoring, p_generating))
+    // `apply(t_req, w, limits(p, w, p_motoring, p_generating))`, computing only the limit of the
+    // request's direction
+    if !has_torque(t_req) {
+        return 0.0;
+    }
+    let wa = w.abs();
+    let lim = if t_req * w >= 0.0 {
+        power_limited(p, wa, p_motoring) * speed_fade(p.w_max, wa)
+    } else {
+        power_limited(p, wa, p_generating)
+    };
+    t_req.clamp(-lim, lim)
+}
+
+/// `T_max_EM`, or less where |T·ω| would pass `p_lim` at |ω| = `wa` (without dividing by a
+/// speed that may be 0).
+fn power_limited(p: &MotorParams, wa: f64, p_lim: f64) -> f64 {
+    if wa * p.t_max > p_lim {
+        p_lim / wa
+    } else {
+        p.t_max
+    }
+}
+
+/// Whether a request gives torque at all: 0, ±∞ and NaN give none. |t| in (0, MAX] fails for
+/// each (two float compares, fewer instructions than the bit test of is_finite).
+fn has_torque(t_req: f64) -> bool {
+    let a = t_req.abs();
+    a > 0.0 && a <= f64::MAX
 }
 
 /// Torque limits at rotor speed `w`: (motoring, generating) magnitudes, N m, from the torque
@@ -37,17 +65,13 @@ pub fn command(p: &MotorParams, t_req: f64, w: f64, p_motoring: f64, p_generatin
 /// motoring, the speed fade. Computed once per unit and tick, used for availability and command.
 pub fn limits(p: &MotorParams, w: f64, p_motoring: f64, p_generating: f64) -> (f64, f64) {
     let wa = w.abs();
-    let power = |p_lim: f64| if wa * p.t_max > p_lim { p_lim / wa } else { p.t_max };
-    (power(p_motoring) * speed_fade(p.w_max, wa), power(p_generating))
+    (power_limited(p, wa, p_motoring) * speed_fade(p.w_max, wa), power_limited(p, wa, p_generating))
 }
 
 /// The request `t_req` clamped to `lims` = (motoring, generating) at rotor speed `w`. At
 /// standstill the mechanical power is 0 whatever the torque: it counts as motoring.
 pub fn apply(t_req: f64, w: f64, lims: (f64, f64)) -> f64 {
-    // 0, ±∞ and NaN give no torque: |t| in (0, MAX] fails for each (two float compares, fewer
-    // instructions than the bit test of is_finite)
-    let a = t_req.abs();
-    if !(a > 0.0 && a <= f64::MAX) {
+    if !has_torque(t_req) {
         return 0.0;
     }
     let lim = if t_req * w >= 0.0 { lims.0 } else { lims.1 };
