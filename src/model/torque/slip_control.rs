@@ -299,7 +299,8 @@ impl SlipPid {
 
 /// The control step [s] a controller integrates with: `dt_s` when finite and > 0, else 0.
 fn checked_dt(dt_s: f64) -> f64 {
-    if dt_s.is_finite() && dt_s > 0.0 {
+    // finite and > 0 as float compares (NaN fails both)
+    if dt_s > 0.0 && dt_s < f64::INFINITY {
         dt_s
     } else {
         0.0
@@ -307,8 +308,12 @@ fn checked_dt(dt_s: f64) -> f64 {
 }
 
 /// The P and D gain scale a controller uses: `pd_scale` in (0, 1] (above 1: 1), else 1.
+// out of line: with fixed gains (the default) it is never called, and inlined it would be
+// computed anyway
+#[inline(never)]
 fn checked_gain(pd_scale: f64) -> f64 {
-    if pd_scale.is_finite() && pd_scale > 0.0 {
+    // finite and > 0 as float compares (NaN fails both)
+    if pd_scale > 0.0 && pd_scale < f64::INFINITY {
         pd_scale.min(1.0)
     } else {
         1.0
