@@ -127,14 +127,14 @@ impl Physics {
         let e = m.exp();
         // Nothing depends on the two impulse states (A's columns 3 and 4 are zero), so Φ's
         // columns 3 and 4 are unit columns: keep only columns 0..3 and the input columns.
-        let mut phi = [[0.0; NC]; NX];
-        let mut gamma = [[0.0; NU]; NX];
+        let mut phi = [[0.0; NX]; NC];
+        let mut gamma = [[0.0; NX]; NU];
         for r in 0..NX {
             for c in 0..NC {
-                phi[r][c] = e[(r, c)];
+                phi[c][r] = e[(r, c)];
             }
             for c in 0..NU {
-                gamma[r][c] = e[(r, NX + c)];
+                gamma[c][r] = e[(r, NX + c)];
             }
         }
         Discrete { h, phi, gamma }
@@ -191,37 +191,57 @@ impl Physics {
 /// States that feed back (torque, rotor speed, twist); the impulse states only accumulate.
 const NC: usize = 3;
 
-/// One exact discretization, stored by its structure: x⁺ᵣ = Σ_c Φ[r][c] x_c (c < 3)
-/// + Γ[r]·u, plus xᵣ itself for the impulse rows 3 and 4.
+/// One exact discretization, stored by its structure: x⁺ᵣ = Σ_c Φ[r][c] x_c (c < 3) plus
+/// Γ[r]·u, plus xᵣ itself for the impulse rows 3 and 4. Stored by columns (`phi[c][r]` is
+/// Φ[r][c], `gamma[c][r]` is Γ[r][c]), so a step is five scaled columns added up, row by row in
+/// the same order.
 #[derive(Clone, Copy, Debug)]
 pub struct Discrete {
     pub h: f64,
-    phi: [[f64; NC]; NX],
-    gamma: [[f64; NU]; NX],
+    phi: [[f64; NX]; NC],
+    gamma: [[f64; NX]; NU],
 }
 
 impl Discrete {
     /// x⁺ = Φ x + Γ [t_cmd, w_w, 0]: no drag (the report's lossless transmission).
     #[inline]
     pub fn apply(&self, x: &State, t_cmd: f64, w_w: f64) -> State {
-        let mut out = State::zeros();
-        for r in 0..NX {
-            let p = &self.phi[r];
-            let g = &self.gamma[r];
-            out[r] =
-                p[0] * x[0] + p[1] * x[1] + p[2] * x[2] + g[0] * t_cmd + g[1] * w_w + if r >= NC { x[r] } else { 0.0 };
-        }
+        let mut out = *x;
+        self.apply_to(&mut out, t_cmd, w_w);
         out
+    }
+
+    /// [`Discrete::apply`] in place: `x` becomes x⁺.
+    #[inline]
+    pub fn apply_to(&self, x: &mut State, t_cmd: f64, w_w: f64) {
+        let [p0, p1, p2] = &self.phi;
+        let [g0, g1, _] = &self.gamma;
+        let old = *x;
+        for r in 0..NX {
+            x[r] = p0[r] * old[0]
+                + p1[r] * old[1]
+                + p2[r] * old[2]
+                + g0[r] * t_cmd
+                + g1[r] * w_w
+                + if r >= NC { old[r] } else { 0.0 };
+        }
     }
 
     /// x⁺ = Φ x + Γ [t_cmd, w_w, t_d] with `t_d` the (signed) drag input at the rotor.
     #[inline]
     pub fn apply_drag(&self, x: &State, t_cmd: f64, w_w: f64, t_d: f64) -> State {
-        let mut out = self.apply(x, t_cmd, w_w);
-        for r in 0..NX {
-            out[r] += self.gamma[r][2] * t_d;
-        }
+        let mut out = *x;
+        self.apply_drag_to(&mut out, t_cmd, w_w, t_d);
         out
+    }
+
+    /// [`Discrete::apply_drag`] in place: `x` becomes x⁺.
+    #[inline]
+    pub fn apply_drag_to(&self, x: &mut State, t_cmd: f64, w_w: f64, t_d: f64) {
+        self.apply_to(x, t_cmd, w_w);
+        for r in 0..NX {
+            x[r] += self.gamma[2][r] * t_d;
+        }
     }
 }
 
@@ -251,7 +271,18 @@ impl DriveUnit {
 
     /// Torque this unit exerts on the body at wheel speed `w_w` ([`Physics::body_torque`]).
     pub fn body_torque(&self, w_w: f64) -> f64 {
-        self.physics.body_torque_with(&self.dl, &self.x, w_w)
+        self.body_torque_for(self.shaft_torque(w_w))
+    }
+
+    /// Shaft torque (N m) at wheel speed `w_w`.
+    pub fn shaft_torque(&self, w_w: f64) -> f64 {
+        self.physics.shaft_torque(&self.x, w_w)
+    }
+
+    /// [`DriveUnit::body_torque`] from the shaft torque `t_s` at that wheel speed
+    /// ([`DriveUnit::shaft_torque`]).
+    pub fn body_torque_for(&self, t_s: f64) -> f64 {
+        -(t_s + self.physics.rotor_net_torque(&self.dl, &self.x, t_s))
     }
 
     /// Power lost in the transmission and to the drag (W, ≥ 0) at wheel speed `w_w`.
@@ -275,25 +306,33 @@ impl DriveUnit {
             &self.tick
         } else {
             if h != self.other[0].h {
-                self.other = Self::both(&self.physics, h);
+                self.rediscretize_other(h);
             }
             &self.other
         };
         let p = &self.physics;
-        self.x = if p.eta == 1.0 && p.drag == 0.0 {
-            d[0].apply(&self.x, self.cmd, w_w)
+        if p.eta == 1.0 && p.drag == 0.0 {
+            d[0].apply_to(&mut self.x, self.cmd, w_w);
         } else {
-            Self::lossy_step(p, &self.dl, d, &self.x, self.cmd, w_w)
-        };
+            Self::lossy_step(p, &self.dl, d, &mut self.x, self.cmd, w_w);
+        }
+    }
+
+    /// Discretizes the other segment length `h` (a new final partial tick).
+    // out of line: most segments are whole ticks or repeat the last other length
+    #[cold]
+    #[inline(never)]
+    fn rediscretize_other(&mut self, h: f64) {
+        self.other = Self::both(&self.physics, h);
     }
 
     /// One segment with a lossy transmission: the direction of flow and the drag at the
     /// segment's start, held over it.
     // out of line: the report's lossless transmission never takes it
     #[inline(never)]
-    fn lossy_step(p: &Physics, dl: &Driveline, d: &[Discrete; 3], x: &State, cmd: f64, w_w: f64) -> State {
+    fn lossy_step(p: &Physics, dl: &Driveline, d: &[Discrete; 3], x: &mut State, cmd: f64, w_w: f64) {
         let flow = dl.flow(p.shaft_torque(x, w_w), x[1]);
-        d[flow as usize].apply_drag(x, cmd, w_w, -dl.rotor_drag(x[1]))
+        d[flow as usize].apply_drag_to(x, cmd, w_w, -dl.rotor_drag(x[1]));
     }
 
     /// Rotor torque (N m) and speed (rad/s).

@@ -99,7 +99,7 @@ fn mechanical_shares(map: &LossMap, m: &LossScale, w: f64, p_motoring: f64, p_ge
 // out of line: the report's lossless transmission never takes it
 #[inline(never)]
 fn wheel_torques_through(dl: &transmission::Driveline, forward: f64, backward: f64, w: f64) -> (f64, f64) {
-    (dl.shaft_torque_for(forward, w), dl.shaft_torque_for(-backward, w))
+    dl.shaft_torques_for(forward, -backward, w)
 }
 
 fn pair(w: &[f64; 4], axle: usize) -> [f64; 2] {
@@ -240,7 +240,12 @@ impl Powertrain {
                 continue;
             }
             let k = units.len() as f64;
-            let w = units.iter().map(DriveUnit::speed).sum::<f64>() / k;
+            // the mean speed (the sum in order, as `Iterator::sum` adds them)
+            let w = match units {
+                [u] => u.speed() / k,
+                [l, r] => (l.speed() + r.speed()) / k,
+                _ => units.iter().map(DriveUnit::speed).sum::<f64>() / k,
+            };
             let (pm, pg) = if map.is_empty() { (pd, pc) } else { mechanical_shares(map, m, w, pd, pc) };
             let dl = &units[0].dl;
             let drag = dl.rotor_drag(w) * w;
@@ -326,12 +331,14 @@ impl Powertrain {
         // Requested power per unit: what the motor would deliver of its request on its own
         // limits, so a share of the battery limit that a motor could not use is not lost.
         let mut p_req = [0.0; MAX_UNITS];
+        // per unit: the request at the rotor, and as the motor's own limits let it through
+        let mut t_rotor = [0.0; MAX_UNITS];
         let mut t_req = [0.0; MAX_UNITS];
         let mut n = 0;
         for (a, axle) in self.axles.iter().enumerate() {
             for (k, unit) in axle.units().iter().enumerate() {
-                let t = self.rotor_torque_for(unit, axle.unit_request(k, pair(req, a)));
-                t_req[n] = motor::apply(t, unit.speed(), own[n]);
+                t_rotor[n] = self.rotor_torque_for(unit, axle.unit_request(k, pair(req, a)));
+                t_req[n] = motor::apply(t_rotor[n], unit.speed(), own[n]);
                 p_req[n] = t_req[n] * unit.speed();
                 n += 1;
             }
@@ -341,8 +348,8 @@ impl Powertrain {
             // the battery's side: with the motor's and inverter's loss. The losses (≥ 0) can
             // only raise the motoring sum, by at most each map's largest loss, and only lower the
             // generating one: when the battery could not limit even so, they change nothing.
-            let pos: f64 = p_req[..n].iter().filter(|p| **p > 0.0).sum();
-            let neg: f64 = -p_req[..n].iter().filter(|p| **p < 0.0).sum::<f64>();
+            let (pos, neg) = power_limit::sums(&p_req[..n]);
+            let neg = -neg;
             let most: f64 =
                 (0..2).map(|a| self.losses[a].0.max_loss_w(&self.losses[a].1) * self.axles[a].n_motor() as f64).sum();
             if power_limit::could_limit(pos + most, neg, p_discharge, p_charge, threshold) {
@@ -356,21 +363,20 @@ impl Powertrain {
             }
         }
         let lim = power_limit::arbitrate(&p_req, n, p_discharge, p_charge, threshold);
-        let driveline_lossy = self.driveline_lossy;
         let mut u = 0;
         for (a, axle) in self.axles.iter_mut().enumerate() {
             let ap = axle_params(p, a);
-            let reqs: [f64; 2] = [axle.unit_request(0, pair(req, a)), axle.unit_request(1, pair(req, a))];
             let slots = [slot(axle, a, 0), slot(axle, a, 1)];
             let (map, scale) = &self.losses[a];
             for (k, unit) in axle.units_mut().iter_mut().enumerate() {
+                // unlimited shares (the battery does not bind): the torque on the own limits
+                if lim.motoring[u] == f64::INFINITY && lim.generating[u] == f64::INFINITY {
+                    unit.cmd = t_req[u];
+                    u += 1;
+                    continue;
+                }
                 let m = &derated(&ap.motor, derate[slots[k]]);
                 let w = unit.speed();
-                let t_req = if driveline_lossy {
-                    unit.dl.rotor_torque_for(reqs[k], w)
-                } else {
-                    transmission::input_torque(unit.physics.ratio, reqs[k])
-                };
                 // a share that covers the motor's own power with any loss changes nothing
                 let covered =
                     |map: &LossMap| lim.motoring[u] >= m.p_max + map.max_loss_w(scale) && lim.generating[u] >= m.p_max;
@@ -380,12 +386,11 @@ impl Powertrain {
                     mechanical_shares(map, scale, w, lim.motoring[u], lim.generating[u])
                 };
                 // the battery's share only matters when it is below the motor's own power
-                let lims = if pm < m.p_max || pg < m.p_max {
-                    motor::limits(m, w, m.p_max.min(pm), m.p_max.min(pg))
+                unit.cmd = if pm < m.p_max || pg < m.p_max {
+                    motor::command(m, t_rotor[u], w, m.p_max.min(pm), m.p_max.min(pg))
                 } else {
-                    own[u]
+                    t_req[u]
                 };
-                unit.cmd = motor::apply(t_req, w, lims);
                 u += 1;
             }
         }
@@ -452,9 +457,8 @@ impl Powertrain {
         let mut n = 0;
         for (a, axle) in self.axles.iter().enumerate() {
             let w = pair(wheel_speed, a);
-            let t = axle.wheel_torques(w);
-            out.wheel_torque[2 * a] = t[0];
-            out.wheel_torque[2 * a + 1] = t[1];
+            // each unit's shaft torque, once for its wheels and its reaction on the body
+            let mut t_shaft = [0.0; 2];
             for (k, unit) in axle.units().iter().enumerate() {
                 let slot = slot(axle, a, k);
                 out.motor_torque[slot] = unit.torque();
@@ -463,8 +467,12 @@ impl Powertrain {
                     out.motor_power_loss[slot] = self.unit_loss[n];
                 }
                 n += 1;
-                out.body_torque += unit.body_torque(axle.unit_wheel_speed(k, w));
+                t_shaft[k] = unit.shaft_torque(axle.unit_wheel_speed(k, w));
+                out.body_torque += unit.body_torque_for(t_shaft[k]);
             }
+            let t = axle.wheel_torques(t_shaft);
+            out.wheel_torque[2 * a] = t[0];
+            out.wheel_torque[2 * a + 1] = t[1];
         }
         out.battery_power = self.power_now;
         out.power_loss = self.total_loss(wheel_speed);
