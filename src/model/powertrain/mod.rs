@@ -54,6 +54,9 @@ pub struct Powertrain {
     unit_loss: [f64; MAX_UNITS],
     /// J since initialization: the integral of all losses (0 when lossless)
     loss_energy: f64,
+    /// the wheel speeds of the last segment's end and [`Powertrain::total_loss`] there: reused
+    /// while the state and the speeds are the same (None after a restore or a new motor size)
+    loss_at: Option<([f64; 4], f64)>,
 }
 
 /// Output slot (positions F R FL FR RL RR) of unit `k` of axle `a`.
@@ -133,9 +136,22 @@ impl Powertrain {
             power_now: 0.0,
             unit_loss: [0.0; MAX_UNITS],
             loss_energy: 0.0,
+            loss_at: None,
         };
         pt.refresh();
         pt
+    }
+
+    /// [`Powertrain::total_loss`] at the present state for `wheel_speed`, reused from the last
+    /// segment's end when the speeds are the same (the same value either way).
+    fn loss_now(&self, wheel_speed: &[f64; 4]) -> f64 {
+        if !self.has_losses() {
+            return 0.0;
+        }
+        match self.loss_at {
+            Some((w, l)) if w == *wheel_speed => l,
+            _ => self.total_loss(wheel_speed),
+        }
     }
 
     /// Takes the motors' (tunable) sizes for the loss maps from `p`, and what depends on them at
@@ -151,6 +167,7 @@ impl Powertrain {
             self.losses[0].1 = scales[0];
             self.losses[1].1 = scales[1];
             self.refresh();
+            self.loss_at = None;
         }
     }
 
@@ -400,7 +417,7 @@ impl Powertrain {
     pub fn advance(&mut self, h: f64, wheel_speed: &[f64; 4]) {
         let p0 = self.power_now;
         // the losses at the segment's start, at the wheel speeds held over it
-        let l0 = self.total_loss(wheel_speed);
+        let l0 = self.loss_now(wheel_speed);
         for (a, axle) in self.axles.iter_mut().enumerate() {
             let w = pair(wheel_speed, a);
             let ws = [axle.unit_wheel_speed(0, w), axle.unit_wheel_speed(1, w)];
@@ -414,7 +431,9 @@ impl Powertrain {
         self.energy += 0.5 * (p0 + p1) * h;
         self.battery.advance(h, p0, p1);
         if self.has_losses() {
-            self.loss_energy += 0.5 * (l0 + self.total_loss(wheel_speed)) * h;
+            let l1 = self.total_loss(wheel_speed);
+            self.loss_energy += 0.5 * (l0 + l1) * h;
+            self.loss_at = Some((*wheel_speed, l1));
         }
     }
 
@@ -475,7 +494,7 @@ impl Powertrain {
             out.wheel_torque[2 * a + 1] = t[1];
         }
         out.battery_power = self.power_now;
-        out.power_loss = self.total_loss(wheel_speed);
+        out.power_loss = self.loss_now(wheel_speed);
         out.battery_energy = self.energy;
         out.loss_energy = self.loss_energy;
         let t = self.battery.terminal(out.battery_power);
@@ -517,6 +536,7 @@ impl Snapshot for Powertrain {
         }
         self.energy = r.f64()?;
         self.loss_energy = r.f64()?;
+        self.loss_at = None;
         self.battery.restore(r)?;
         self.refresh();
         Ok(())
