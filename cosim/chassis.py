@@ -647,15 +647,16 @@ class Chassis:
         r = self.road
         return (r.mu_at(s + a, True), r.mu_at(s + a, False), r.mu_at(s - b, True), r.mu_at(s - b, False))
 
-    def road_load_forces(self, vx, grade):
+    def road_load_forces(self, vx, grade, xp=math):
         """(gradient, aerodynamic drag, rolling resistance) in N along the body's x axis at the
-        speed vx (m/s) and the gradient (rise/run): the three terms of the module doc's F."""
-        theta = math.atan(grade)
+        speed vx (m/s) and the gradient (rise/run): the three terms of the module doc's F. With
+        xp=numpy, vx and grade may be arrays (the loop's recorded columns: one formula for both)."""
+        theta = xp.atan(grade)
         m = self._P.m
         return (
-            -m * G * math.sin(theta),
+            -m * G * xp.sin(theta),
             -0.5 * self.rho * self.cda * vx * abs(vx),
-            -self.c_rr * m * G * math.cos(theta) * math.tanh(vx / 0.1),
+            -self.c_rr * m * G * xp.cos(theta) * xp.tanh(vx / 0.1),
         )
 
     def external_force(self, vx, grade):

@@ -34,7 +34,7 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from .chassis import WHEELS, Chassis, G, SpinOut, compiled_function
+from .chassis import WHEELS, Chassis, SpinOut, compiled_function
 
 # FMU outputs recorded every step (those absent from the FMU are skipped)
 FMU_OUTPUTS = (
@@ -360,12 +360,10 @@ def run_maneuver(man, fmu, progress=None, substeps="auto"):
         s.freeInstance()
     data = data[: last + 1]
     # the road loads of each step, from the speed and gradient at its start as the chassis takes
-    # them (Chassis.road_load_forces, here for all rows at once: no cost per step)
-    vx, theta = data[:, cols["vx"]], np.arctan(data[:, cols["grade"]])
-    m = chassis._P.m
-    data[:, cols["F_grade"]] = -m * G * np.sin(theta)
-    data[:, cols["F_aero"]] = -0.5 * chassis.rho * chassis.cda * vx * np.abs(vx)
-    data[:, cols["F_roll"]] = -chassis.c_rr * m * G * np.cos(theta) * np.tanh(vx / 0.1)
+    # them, for all rows at once (no cost per step)
+    forces = chassis.road_load_forces(data[:, cols["vx"]], data[:, cols["grade"]], xp=np)
+    for name, f in zip(("F_grade", "F_aero", "F_roll"), forces, strict=True):
+        data[:, cols[name]] = f
     if progress is not None:
         progress(1.0)
     return Result(

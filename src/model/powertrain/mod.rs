@@ -192,7 +192,7 @@ impl Powertrain {
     /// Recomputes what depends on the state alone: the battery power and the motors' losses.
     fn refresh(&mut self) {
         if !self.lossy {
-            self.power_now = self.battery_power();
+            self.power_now = self.axles.iter().flat_map(|a| a.units()).map(|u| u.torque() * u.speed()).sum();
             return;
         }
         let mut p = 0.0;
@@ -447,22 +447,11 @@ impl Powertrain {
         self.axle_availability_from(&self.own_limits(p, derate), axle)
     }
 
-    /// Electrical power of all motors, W: T_EM · ω_m plus each motor's and inverter's loss
-    /// (0 without a loss map, as in the report).
+    /// Electrical power of all motors at the present state, W: T_EM · ω_m plus each motor's and
+    /// inverter's loss (0 without a loss map, as in the report), as [`Powertrain::refresh`]
+    /// computed it.
     pub fn battery_power(&self) -> f64 {
-        if !self.lossy {
-            return self.axles.iter().flat_map(|a| a.units()).map(|u| u.torque() * u.speed()).sum();
-        }
-        let mut p = 0.0;
-        for (axle, (map, m)) in self.axles.iter().zip(&self.losses) {
-            for u in axle.units() {
-                p += u.torque() * u.speed();
-                if !map.is_empty() {
-                    p += map.loss_w(m, u.torque(), u.speed());
-                }
-            }
-        }
-        p
+        self.power_now
     }
 
     /// Writes every powertrain output for the current state and wheel speeds.
