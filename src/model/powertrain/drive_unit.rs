@@ -302,23 +302,36 @@ impl DriveUnit {
 
     /// Advances `h` seconds with the held command against wheel speed `w_w`. No allocation.
     pub fn advance(&mut self, h: f64, w_w: f64) {
-        let d = if h == self.tick[0].h {
-            &self.tick
-        } else {
-            if h != self.other[0].h {
-                self.rediscretize_other(h);
-            }
-            &self.other
-        };
-        let p = &self.physics;
-        if p.eta == 1.0 && p.drag == 0.0 {
+        if self.dl.lossless() {
+            self.discrete(h);
+            let d = if h == self.tick[0].h { &self.tick } else { &self.other };
             d[0].apply_to(&mut self.x, self.cmd, w_w);
         } else {
-            Self::lossy_step(p, &self.dl, d, &mut self.x, self.cmd, w_w);
+            self.advance_lossy(h, w_w, self.shaft_torque(w_w));
         }
     }
 
-    /// Discretizes the other segment length `h` (a new final partial tick).
+    /// [`DriveUnit::advance`] through a lossy transmission, with the shaft torque `t_s` at the
+    /// segment's start (which sets the direction of the power flow held over it).
+    // out of line: the report's lossless transmission never takes it
+    #[inline(never)]
+    pub fn advance_lossy(&mut self, h: f64, w_w: f64, t_s: f64) {
+        self.discrete(h);
+        let d = if h == self.tick[0].h { &self.tick } else { &self.other };
+        let flow = self.dl.flow(t_s, self.x[1]);
+        let t_d = -self.dl.rotor_drag(self.x[1]);
+        d[flow as usize].apply_drag_to(&mut self.x, self.cmd, w_w, t_d);
+    }
+
+    /// Makes sure a discretization for a segment of `h` seconds is at hand: the tick's, or the
+    /// other one, rebuilt when `h` is new.
+    #[inline]
+    fn discrete(&mut self, h: f64) {
+        if h != self.tick[0].h && h != self.other[0].h {
+            self.rediscretize_other(h);
+        }
+    }
+
     // out of line: most segments are whole ticks or repeat the last other length
     #[cold]
     #[inline(never)]
@@ -326,16 +339,6 @@ impl DriveUnit {
         self.other = Self::both(&self.physics, h);
     }
 
-    /// One segment with a lossy transmission: the direction of flow and the drag at the
-    /// segment's start, held over it.
-    // out of line: the report's lossless transmission never takes it
-    #[inline(never)]
-    fn lossy_step(p: &Physics, dl: &Driveline, d: &[Discrete; 3], x: &mut State, cmd: f64, w_w: f64) {
-        let flow = dl.flow(p.shaft_torque(x, w_w), x[1]);
-        d[flow as usize].apply_drag_to(x, cmd, w_w, -dl.rotor_drag(x[1]));
-    }
-
-    /// Rotor torque (N m) and speed (rad/s).
     pub fn torque(&self) -> f64 {
         self.x[0]
     }

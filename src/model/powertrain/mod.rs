@@ -415,9 +415,10 @@ impl Powertrain {
 
     /// Integrates all units over `h` seconds against the held wheel speeds.
     pub fn advance(&mut self, h: f64, wheel_speed: &[f64; 4]) {
+        if self.has_losses() {
+            return self.advance_lossy(h, wheel_speed);
+        }
         let p0 = self.power_now;
-        // the losses at the segment's start, at the wheel speeds held over it
-        let l0 = self.loss_now(wheel_speed);
         for (a, axle) in self.axles.iter_mut().enumerate() {
             let w = pair(wheel_speed, a);
             let ws = [axle.unit_wheel_speed(0, w), axle.unit_wheel_speed(1, w)];
@@ -430,11 +431,48 @@ impl Powertrain {
         let p1 = self.power_now;
         self.energy += 0.5 * (p0 + p1) * h;
         self.battery.advance(h, p0, p1);
-        if self.has_losses() {
-            let l1 = self.total_loss(wheel_speed);
-            self.loss_energy += 0.5 * (l0 + l1) * h;
-            self.loss_at = Some((*wheel_speed, l1));
+    }
+
+    /// [`Powertrain::advance`] with losses: the losses are integrated like the power, the
+    /// trapezoid of [`Powertrain::total_loss`] at the segment's start and end. Each unit's shaft
+    /// torque at the start gives both its transmission's loss there and its power flow.
+    // out of line: the report's lossless model never takes it
+    #[inline(never)]
+    fn advance_lossy(&mut self, h: f64, wheel_speed: &[f64; 4]) {
+        let p0 = self.power_now;
+        // the losses at the segment's start, at the wheel speeds held over it
+        let mut l0: f64 = self.unit_loss.iter().sum();
+        // each transmission's loss at the segment's end, in unit order
+        let mut gear_end = [0.0; MAX_UNITS];
+        let mut n = 0;
+        for (a, axle) in self.axles.iter_mut().enumerate() {
+            let w = pair(wheel_speed, a);
+            let ws = [axle.unit_wheel_speed(0, w), axle.unit_wheel_speed(1, w)];
+            for (k, unit) in axle.units_mut().iter_mut().enumerate() {
+                if unit.dl.lossless() {
+                    unit.advance(h, ws[k]);
+                } else {
+                    let t_s = unit.shaft_torque(ws[k]);
+                    l0 += unit.dl.power_loss(t_s, unit.speed());
+                    unit.advance_lossy(h, ws[k], t_s);
+                    gear_end[n] = unit.driveline_loss(ws[k]);
+                }
+                n += 1;
+            }
         }
+        // Trapezoidal: the power is bilinear in the state, the only non-exact quantity here.
+        self.refresh();
+        let p1 = self.power_now;
+        self.energy += 0.5 * (p0 + p1) * h;
+        self.battery.advance(h, p0, p1);
+        let mut l1: f64 = self.unit_loss.iter().sum();
+        if self.driveline_lossy {
+            for g in &gear_end[..n] {
+                l1 += g;
+            }
+        }
+        self.loss_energy += 0.5 * (l0 + l1) * h;
+        self.loss_at = Some((*wheel_speed, l1));
     }
 
     /// Torque the motors of `axle` (0 front, 1 rear) can deliver at its wheels now, from each
