@@ -120,6 +120,11 @@ pub struct Battery {
     ocv: f64,
     /// `Battery.R_internal`, 0 for the ideal model [Ω].
     r: f64,
+    /// 1 / R [1/Ω], 0 for the ideal model.
+    inv_r: f64,
+    /// (P, the terminal quantities at the present SOC for the terminal power P): the last
+    /// segment end's, reused by the outputs and the next segment's start (P = NaN: none).
+    at: (f64, Terminal),
     /// 1 / (3600·`Battery.Capacity`) [1/C], 0 without a capacity.
     per_coulomb: f64,
     /// The open-circuit voltage table (fixed parameters, copied at initialization).
@@ -131,11 +136,23 @@ impl Battery {
     pub fn new(p: &BatteryParams) -> Self {
         let cap = p.capacity_ah;
         let per_coulomb = if cap.is_finite() && cap > 0.0 { 1.0 / (3600.0 * cap) } else { 0.0 };
-        Battery { soc: p.soc_init, ocv: p.ocv(p.soc_init), r: p.resistance(), per_coulomb, table: p.clone() }
+        let r = p.resistance();
+        Battery {
+            soc: p.soc_init,
+            ocv: p.ocv(p.soc_init),
+            r,
+            inv_r: if r > 0.0 { 1.0 / r } else { 0.0 },
+            at: (f64::NAN, Terminal::default()),
+            per_coulomb,
+            table: p.clone(),
+        }
     }
 
     /// The terminal quantities now, for the terminal power `p_w`.
     pub fn terminal(&self, p_w: f64) -> Terminal {
+        if p_w == self.at.0 {
+            return self.at.1;
+        }
         terminal(p_w, self.ocv, self.r)
     }
 
@@ -153,7 +170,7 @@ impl Battery {
         let (ocv, r) = (self.ocv, self.r);
         // the current at which the terminal voltage reaches `v` from V_oc (the ideal battery's
         // stays at V_oc: never)
-        let current_to = |v: f64| if r > 0.0 { (ocv - v).abs() / r } else { f64::INFINITY };
+        let current_to = |v: f64| if r > 0.0 { (ocv - v).abs() * self.inv_r } else { f64::INFINITY };
         let mut dis = p_discharge;
         if imd > 0.0 || vmin > 0.0 {
             let mut i = if imd > 0.0 { imd } else { f64::INFINITY };
@@ -161,7 +178,7 @@ impl Battery {
                 i = i.min(if ocv > vmin { current_to(vmin) } else { 0.0 });
             }
             if r > 0.0 {
-                i = i.min(ocv / (2.0 * r));
+                i = i.min(0.5 * ocv * self.inv_r);
             }
             if i.is_finite() {
                 dis = dis.min((ocv - r * i) * i);
@@ -184,7 +201,8 @@ impl Battery {
     /// `p1_w` (trapezoidal in the current, at the segment's starting open-circuit voltage).
     pub fn advance(&mut self, h: f64, p0_w: f64, p1_w: f64) {
         let i = if self.r > 0.0 {
-            0.5 * (terminal(p0_w, self.ocv, self.r).current + terminal(p1_w, self.ocv, self.r).current)
+            let i0 = if p0_w == self.at.0 { self.at.1.current } else { terminal(p0_w, self.ocv, self.r).current };
+            0.5 * (i0 + terminal(p1_w, self.ocv, self.r).current)
         } else if self.ocv > 0.0 {
             0.5 * (p0_w + p1_w) / self.ocv
         } else {
@@ -192,6 +210,9 @@ impl Battery {
         };
         self.soc -= i * h * self.per_coulomb;
         self.ocv = self.table.ocv(self.soc);
+        if self.r > 0.0 {
+            self.at = (p1_w, terminal(p1_w, self.ocv, self.r));
+        }
     }
 }
 
@@ -204,6 +225,7 @@ impl Snapshot for Battery {
     fn restore(&mut self, r: &mut Reader) -> Result<(), String> {
         self.soc = r.f64()?;
         self.ocv = self.table.ocv(self.soc);
+        self.at = (f64::NAN, Terminal::default());
         Ok(())
     }
 }

@@ -157,7 +157,7 @@ impl Physics {
     // out of line: the report's lossless transmission never takes it
     #[inline(never)]
     fn rotor_net_torque_lossy(dl: &Driveline, x: &State, t_s: f64) -> f64 {
-        x[0] - dl.flow_factor(t_s, x[1]) * transmission::input_torque(dl.ratio, t_s) - dl.rotor_drag(x[1])
+        x[0] - dl.flow_factor(t_s, x[1]) * t_s * dl.inv_ratio() - dl.rotor_drag(x[1])
     }
 
     /// Rotor acceleration, rad/s².

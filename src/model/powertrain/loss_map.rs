@@ -17,7 +17,7 @@ use crate::model::snapshot::{Reader, Writer};
 pub const MAX_NODES: usize = 64;
 
 /// A motor's size as the map's lookups use it: `P_max_EM`, `T_max_EM` and the reciprocals of
-/// `T_max_EM` and `w_max_EM`, made once per tick from the motor's (tunable) parameters.
+/// `T_max_EM` and `w_max_EM`, made from the motor's (tunable) parameters when they change.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct LossScale {
     /// W
@@ -26,17 +26,24 @@ pub struct LossScale {
     pub t_max: f64,
     inv_t_max: f64,
     inv_w_max: f64,
+    w_max: f64,
     /// T_max_EM and w_max_EM > 0 (else the map gives no loss)
     valid: bool,
 }
 
 impl LossScale {
+    /// Whether this is the scale of `m` (compares the sizes; no division).
+    pub fn is_of(&self, m: &MotorParams) -> bool {
+        self.p_max == m.p_max && self.t_max == m.t_max && self.w_max == m.w_max
+    }
+
     pub fn of(m: &MotorParams) -> Self {
         LossScale {
             p_max: m.p_max,
             t_max: m.t_max,
             inv_t_max: 1.0 / m.t_max,
             inv_w_max: 1.0 / m.w_max,
+            w_max: m.w_max,
             valid: m.t_max > 0.0 && m.w_max > 0.0,
         }
     }

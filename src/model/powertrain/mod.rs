@@ -85,8 +85,9 @@ fn mechanical_shares(map: &LossMap, m: &LossScale, w: f64, p_motoring: f64, p_ge
         return (p_motoring, p_generating);
     }
     let dir = if w < 0.0 { -1.0 } else { 1.0 };
-    let t_m = (p_motoring / wa).min(m.t_max);
-    let t_g = (p_generating / wa).min(m.t_max);
+    let inv_wa = 1.0 / wa;
+    let t_m = (p_motoring * inv_wa).min(m.t_max);
+    let t_g = (p_generating * inv_wa).min(m.t_max);
     match (p_motoring.is_finite(), p_generating.is_finite()) {
         (true, true) => {
             let (lm, lg) = map.loss_pair_w(m, dir * t_m, -dir * t_g, w);
@@ -162,10 +163,9 @@ impl Powertrain {
         if !self.lossy {
             return;
         }
-        let scales = [LossScale::of(&p.front.motor), LossScale::of(&p.rear.motor)];
-        if scales[0] != self.losses[0].1 || scales[1] != self.losses[1].1 {
-            self.losses[0].1 = scales[0];
-            self.losses[1].1 = scales[1];
+        if !(self.losses[0].1.is_of(&p.front.motor) && self.losses[1].1.is_of(&p.rear.motor)) {
+            self.losses[0].1 = LossScale::of(&p.front.motor);
+            self.losses[1].1 = LossScale::of(&p.rear.motor);
             self.refresh();
             self.loss_at = None;
         }
@@ -236,12 +236,13 @@ impl Powertrain {
         // lower bounds: every loss at its largest; regeneration's losses only raise it
         let mut prop_low = 0.0;
         for (axle, (map, m)) in self.axles.iter().zip(&self.losses) {
+            let most = pd - map.max_loss_w(m);
             for u in axle.units() {
                 let dl = &u.dl;
                 // the drag at the rotor without its fade: at least what the exact sum takes at the
                 // axle's mean speed
-                let drag = (dl.drag / dl.ratio) * u.speed().abs();
-                prop_low += ((pd - map.max_loss_w(m) - drag) * dl.eta).max(0.0);
+                let drag = dl.rotor_drag_max() * u.speed().abs();
+                prop_low += ((most - drag) * dl.eta).max(0.0);
             }
         }
         let prop_done = reaches(prop_low, need.0);
@@ -268,7 +269,7 @@ impl Powertrain {
             let drag = dl.rotor_drag(w) * w;
             prop += k * ((pm - drag) * dl.eta).max(0.0);
             // the wheel gives through the gear (η) what the rotor's generating and the drag take
-            regen += k * (pg + drag) / dl.eta;
+            regen += k * (pg + drag) * dl.inv_eta();
         }
         (if prop_done { prop_low } else { prop }, if regen_done { p_charge } else { -regen })
     }

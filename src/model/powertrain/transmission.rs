@@ -50,6 +50,8 @@ pub struct Driveline {
     pub drag: f64,
     /// 1/η; the drag at the rotor, N m; 1 / the rotor speed where the drag's fade ends, s/rad
     inv_eta: f64,
+    /// 1 / ratio (the lossy paths multiply by it)
+    inv_ratio: f64,
     rotor_drag_nm: f64,
     inv_fade: f64,
 }
@@ -61,6 +63,7 @@ impl Driveline {
             eta,
             drag,
             inv_eta: 1.0 / eta,
+            inv_ratio: 1.0 / ratio,
             rotor_drag_nm: drag / ratio,
             inv_fade: 1.0 / (ratio * DRAG_FADE_SPEED),
         }
@@ -92,6 +95,30 @@ impl Driveline {
         }
     }
 
+    /// 1 / [`Driveline::factor`].
+    pub fn inverse_factor(&self, flow: Flow) -> f64 {
+        match flow {
+            Flow::ToWheel => self.eta,
+            Flow::FromWheel => self.inv_eta,
+            Flow::Still => 1.0,
+        }
+    }
+
+    /// The rotor-side drag torque magnitude above the fade speed, N m (drag / ratio).
+    pub fn rotor_drag_max(&self) -> f64 {
+        self.rotor_drag_nm
+    }
+
+    /// 1 / η.
+    pub fn inv_eta(&self) -> f64 {
+        self.inv_eta
+    }
+
+    /// 1 / ratio.
+    pub fn inv_ratio(&self) -> f64 {
+        self.inv_ratio
+    }
+
     /// [`Driveline::factor`] at shaft torque `t_out` and rotor speed `w_motor`.
     pub fn flow_factor(&self, t_out: f64, w_motor: f64) -> f64 {
         self.factor(self.flow(t_out, w_motor))
@@ -111,7 +138,7 @@ impl Driveline {
         if self.lossless() {
             return input_torque(self.ratio, t_out);
         }
-        self.flow_factor(t_out, w_motor) * t_out / self.ratio + self.rotor_drag(w_motor)
+        self.flow_factor(t_out, w_motor) * t_out * self.inv_ratio + self.rotor_drag(w_motor)
     }
 
     /// Steady shaft torque for rotor torque `t` at rotor speed `w_motor`: the inverse of
@@ -136,7 +163,7 @@ impl Driveline {
     /// The steady shaft torque of the net rotor torque `net` (after the drag) through the gear:
     /// net·ratio/f, with the flow of the result (of net's sign).
     fn shaft_torque_of_net(&self, net: f64, w_motor: f64) -> f64 {
-        net * self.ratio / self.factor(self.flow(net, w_motor))
+        net * self.ratio * self.inverse_factor(self.flow(net, w_motor))
     }
 
     /// Power (W, ≥ 0) lost in the gear and to the drag at shaft torque `t_out` and rotor speed
@@ -145,7 +172,7 @@ impl Driveline {
         if self.lossless() {
             return 0.0;
         }
-        let p = t_out * w_motor / self.ratio;
+        let p = t_out * w_motor * self.inv_ratio;
         (self.flow_factor(t_out, w_motor) - 1.0) * p + self.rotor_drag(w_motor) * w_motor
     }
 }
