@@ -56,7 +56,7 @@ import numpy as np
 
 from .chassis import WHEELS, load_parameters
 from .driver import fmu_parameter_values, rotating_mass
-from .maneuver import MANEUVER_DIR, load_maneuver
+from .maneuver import MANEUVER_DIR, ROAD_LOAD_DEFAULTS, load_maneuver
 
 CYCLE_CASES = ("c1_udds_losses", "c2_hwfet_losses")
 MPH = 0.44704  # m/s
@@ -70,14 +70,16 @@ def _man(maneuver, short=False):
     return maneuver
 
 
-def vehicle_summary(maneuver, short=False):
-    """The car of a cycle maneuver (a Maneuver, or a file stem / path) in plain numbers (SI), what an
-    independent vehicle-energy model needs: mass and inertias, road loads, wheel, drive units,
-    battery and the trace."""
-    man = _man(maneuver, short)
-    p = load_parameters(man.parameter_set)
-    v = fmu_parameter_values(man.layout, man.fmu)
-    rl = man.road_load
+def car_summary(layout, overrides=None, road_load=None, parameter_set=2):
+    """The car of parameter file `layout` (a name in params/ or a path) with the start values
+    `overrides`, CommonRoad parameter set `parameter_set` and the road loads `road_load` (a
+    maneuver's [road_load] table: cda, rho, c_rr; default: the chassis' defaults) in
+    plain numbers (SI), what an independent vehicle-energy model needs: mass and inertias, road
+    loads, wheel, drive units and battery."""
+    overrides = overrides or {}
+    rl = dict(ROAD_LOAD_DEFAULTS) if road_load is None else road_load
+    p = load_parameters(parameter_set)
+    v = fmu_parameter_values(layout, overrides)
     motors = []
     for axle in ("FrontAxle", "RearAxle"):
         n = int(v.get(f"PTparams.{axle}.N_motor", 0))
@@ -100,11 +102,9 @@ def vehicle_summary(maneuver, short=False):
     cap = float(v["Battery.Capacity"])
     # the pack's energy: the capacity times the mean open-circuit voltage over SOC 0..1
     energy = cap * 3600.0 * float(np.trapezoid(ocv, dx=0.1))
-    trace = man.speed_trace
     return {
-        "case": man.case,
-        "layout": man.layout,
-        "parameter_set": man.parameter_set,
+        "layout": layout,
+        "parameter_set": parameter_set,
         "mass_kg": float(p.m),
         "rotating_mass_kg": rotating_mass(v, p.R_w, p.I_y_w),
         "wheel_radius_m": float(p.R_w),
@@ -126,9 +126,20 @@ def vehicle_summary(maneuver, short=False):
         "battery_energy_kwh": energy / 3.6e6,
         "battery_r_internal_ohm": float(v["Battery.R_internal"]),
         "battery_soc_init": float(v["Battery.SOC_init"]),
-        "battery_power_limit_discharge_w": float(man.fmu.get("Battery.PowerLimitDischarge", 250e3)),
-        "battery_power_limit_charge_w": float(man.fmu.get("Battery.PowerLimitCharge", -75e3)),
+        "battery_power_limit_discharge_w": float(overrides.get("Battery.PowerLimitDischarge", 250e3)),
+        "battery_power_limit_charge_w": float(overrides.get("Battery.PowerLimitCharge", -75e3)),
         "brake_regen_fade_speed_mps": float(v["Brake.RegenFadeSpeed"]),
+    }
+
+
+def vehicle_summary(maneuver, short=False):
+    """The car of a cycle maneuver (a Maneuver, or a file stem / path): its car_summary (the
+    maneuver's layout, start values, parameter set and road loads) with the case and the trace."""
+    man = _man(maneuver, short)
+    trace = man.speed_trace
+    return {
+        "case": man.case,
+        **car_summary(man.layout, man.fmu, man.road_load, man.parameter_set),
         "trace": trace.name if trace is not None else None,
         "trace_duration_s": trace.duration if trace is not None else None,
         "trace_distance_m": trace.distance() if trace is not None else None,

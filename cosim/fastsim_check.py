@@ -76,15 +76,14 @@ from __future__ import annotations
 
 import copy
 import functools
-import inspect
 import itertools
 import math
 import sys
-import tomllib
 
 import numpy as np
 
-from .paths import PARAMS_DIR
+G = 9.81  # m/s^2, as the chassis
+SHIPPED_MAP = "loss_pmsm_100kw.toml"
 
 TEMPLATE = "2022_Renault_Zoe_ZE50_R135.yaml"  # a BEV resource of the fastsim package
 CYCLES = {"udds": "udds.csv", "hwfet": "hwfet.csv"}
@@ -122,28 +121,6 @@ def _fastsim():
 
 
 # ------------------------------------------------------------------------------ default vehicle
-
-
-def _merge(base: dict, over: dict) -> dict:
-    out = dict(base)
-    for k, v in over.items():
-        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
-    return out
-
-
-def read_params(params_file: str = "default.toml") -> dict:
-    """params/default.toml with params_file (a name in params/ or a path) laid over it, as nested
-    tables: the FMU's parameters of that layout."""
-    p = tomllib.loads((PARAMS_DIR / "default.toml").read_text())
-    path = PARAMS_DIR / params_file
-    if path.name != "default.toml":
-        p = _merge(p, tomllib.loads(path.read_text()))
-    return p
-
-
-def _ocv_curve(bat: dict) -> tuple[np.ndarray, np.ndarray]:
-    soc = np.arange(0, 101, 10)
-    return soc / 100.0, np.array([bat[f"OCV_{k}"] for k in soc], dtype=float)
 
 
 def loss_map_efficiency(p_max_w: float, t_max_nm: float, motor_speed_radps: float) -> tuple[list, list]:
@@ -185,79 +162,71 @@ def _invertible(grid, vals) -> list:
 
 
 def default_vehicle(params_file: str = "default.toml", loss_map_speed_kmh: float = 50.0) -> dict:
-    """The vehicle of the maneuver tests as a fastsim_cycle dict, read from the repository:
+    """The vehicle of the maneuver tests as a fastsim_cycle dict: vehicle_from_summary of
+    cosim.cycle.car_summary of `params_file` (CommonRoad parameter set 2 for the mass, wheel radius
+    and wheel inertia, as params/default.toml's VehicleParams; the chassis' default road loads,
+    c_d A 0.30 x 2.2 m^2, rho 1.2, c_rr 0.010; the layout's motors, transmissions and battery)."""
+    from .cycle import car_summary
 
-    - mass and wheel radius: CommonRoad parameter set 2 (`vehiclemodels.parameters_vehicle2`, as
-      params/default.toml's VehicleParams); wheel inertia: its I_y_w for 4 wheels plus each motor's
-      rotor J_EM referred to the wheel (J_EM Trans_ratio^2), as the FMU and the chassis model them;
-    - c_d A, rho and c_rr: the defaults of cosim.chassis.Chassis (0.30 x 2.2 m^2, 1.2, 0.010);
-    - motors: N_motor x P_max_EM over both axles of the layout (params/default.toml: 1 + 1 motors
-      of 100 kW; params/awd_2x2.toml and params/losses.toml: 2 + 2);
-    - motor efficiency: 1 with LossMap "" (the report's lossless machine); with the shipped map,
-      its loss model as a table at the rotor speed of `loss_map_speed_kmh` (FASTSim's efficiency
-      has no speed axis);
-    - battery: Battery.Capacity (A h) x the mean of the OCV curve over SOC 0..1; with
-      Battery.Model 1, R_internal and the OCV at SOC_init; SOC_init;
-    - regeneration fade: Brake.RegenFadeSpeed; aux load 0 (the FMU has none);
-    - driveline: Trans_efficiency (the axles' mean; FASTSim has one transmission) and DragTorque
-      as the rolling resistance it equals, sum of DragTorque / (R_w m g) over the driven axles
-      (FASTSim has no drag torque; the FMU's fades out below 0.1 rad/s, a negligible difference).
+    return vehicle_from_summary(car_summary(params_file), loss_map_speed_kmh)
+
+
+def vehicle_from_summary(s: dict, loss_map_speed_kmh: float) -> dict:
+    """The vehicle dict (module doc) of the car `s` of cosim.cycle.car_summary or vehicle_summary
+    (mass, rotating inertia of the wheels and the rotors, road loads, wheel radius, motors,
+    transmission, battery pack and resistance, regeneration fade). What FASTSim cannot take as the
+    FMU has it, and how it is given instead:
+
+    - the motors' loss map (torque x speed): FASTSim's motor efficiency depends on the power
+      fraction only, so the map is given as efficiency over power at the rotor speed of
+      `loss_map_speed_kmh` (loss_map_efficiency; all motors at the same share of their power);
+    - the transmission's drag torque: as the rolling resistance it equals, DragTorque / (R_w m g)
+      per driven axle (g 9.81 as the chassis; FASTSim's own is 9.80665), so FASTSim's motor pays it
+      through the transmission's efficiency too, which the FMU's drag at the rotor does not: about
+      1/eta - 1 = 3 % of the drag's energy (1 Wh on the UDDS); the efficiency: the driven axles'
+      mean (FASTSim has one transmission);
+    - the equivalent-circuit battery: an efficiency over C-rate at the open-circuit voltage of
+      Battery.SOC_init behind Battery.R_internal (no SOC dependence); the pack's energy: the
+      capacity times the mean open-circuit voltage over SOC 0..1;
+    - the motors: one FASTSim machine of all motors' peak power (FASTSim has one motor type);
+      aux load 0 (the FMU has none).
     """
-    from vehiclemodels.parameters_vehicle2 import parameters_vehicle2
-
-    from .chassis import Chassis
-
-    p = read_params(params_file)
-    cr2 = parameters_vehicle2()
-    chassis_defaults = {k: a.default for k, a in inspect.signature(Chassis.__init__).parameters.items()}
-    pt = p["PTparams"]
-    axles = [pt["FrontAxle"], pt["RearAxle"]]
-    n_motor = [int(a["N_motor"]) for a in axles]
-    motor_power = sum(n * a["Motor"]["P_max_EM"] for n, a in zip(n_motor, axles, strict=True))
-    rotor_inertia = sum(n * a["Motor"]["J_EM"] * a["Trans_ratio"] ** 2 for n, a in zip(n_motor, axles, strict=True))
-    drive_type = "AWD" if all(n_motor) else ("FWD" if n_motor[0] else "RWD")
-
-    # Every motor of a layout is the same machine here (the shipped layouts have one motor type).
-    motors = [a for n, a in zip(n_motor, axles, strict=True) if n]
-    m = motors[0]["Motor"]
-    if m["LossMap"]:
-        if m["LossMap"] != "loss_pmsm_100kw.toml":
-            raise ValueError(f"no efficiency table for LossMap {m['LossMap']!r}: pass motor_efficiency yourself")
-        speed = loss_map_speed_kmh / 3.6 / cr2.R_w * motors[0]["Trans_ratio"]
-        motor_efficiency: float | tuple = loss_map_efficiency(m["P_max_EM"], m["T_max_EM"], speed)
+    driven = [m for m in s["motors"] if m["n_motor"] > 0]
+    if not driven:
+        raise ValueError(f"{s['case']}: no motor")
+    m0 = driven[0]
+    if any(m["loss_map"] != m0["loss_map"] or m["p_max_w"] != m0["p_max_w"] for m in driven):
+        raise ValueError(f"{s['case']}: FASTSim has one motor type; the axles differ")
+    if m0["loss_map"]:
+        if m0["loss_map"] != SHIPPED_MAP:
+            raise ValueError(f"no FASTSim efficiency table for LossMap {m0['loss_map']!r}")
+        w_rotor = loss_map_speed_kmh / 3.6 / s["wheel_radius_m"] * m0["trans_ratio"]
+        efficiency: float | tuple = loss_map_efficiency(m0["p_max_w"], m0["t_max_nm"], w_rotor)
     else:
-        motor_efficiency = 1.0
-
-    driven = [a for n, a in zip(n_motor, axles, strict=True) if n]
-    trans_eff = float(np.mean([a.get("Trans_efficiency", 1.0) for a in driven]))
-    drag_crr = sum(a.get("DragTorque", 0.0) for a in driven) / (cr2.R_w * cr2.m * 9.81)
-
-    bat = p["Battery"]
-    soc, ocv = _ocv_curve(bat)
-    mean_ocv = float(np.trapezoid(ocv, soc))
+        efficiency = 1.0
+    rotors = sum(m["n_motor"] * m["rotor_inertia_kgm2"] * m["trans_ratio"] ** 2 for m in s["motors"])
+    drag_crr = sum(m["drag_torque_nm"] for m in driven) / (s["wheel_radius_m"] * s["mass_kg"] * G)
+    n = [m["n_motor"] for m in s["motors"]]
     veh = {
-        "mass_kg": float(cr2.m),
-        "drag_area_m2": float(chassis_defaults["cda"]),
-        "air_density": float(chassis_defaults["rho"]),
-        "rolling_coefficient": float(chassis_defaults["c_rr"]) + drag_crr,
-        "wheel_radius_m": float(cr2.R_w),
-        "motor_power_w": float(motor_power),
-        "motor_efficiency": motor_efficiency,
-        "battery_capacity_kwh": bat["Capacity"] * mean_ocv / 1000.0,
+        "mass_kg": s["mass_kg"],
+        "drag_area_m2": s["drag_area_m2"],
+        "air_density": s["air_density_kgm3"],
+        "rolling_coefficient": s["rolling_coefficient"] + drag_crr,
+        "wheel_radius_m": s["wheel_radius_m"],
+        "motor_power_w": s["motor_power_total_w"],
+        "motor_efficiency": efficiency,
+        "battery_capacity_kwh": s["battery_energy_kwh"],
         "aux_power_w": 0.0,
-        "wheel_inertia_kg_m2": 4 * float(cr2.I_y_w) + rotor_inertia,
-        "transmission_efficiency": trans_eff,
-        "regen_fade_speed_ms": float(p["Brake"]["RegenFadeSpeed"]),
-        "soc_init": float(bat["SOC_init"]),
-        "drive_type": drive_type,
+        "wheel_inertia_kg_m2": s["n_wheels"] * s["wheel_inertia_kgm2"] + rotors,
+        "transmission_efficiency": float(np.mean([m["trans_efficiency"] for m in driven])),
+        "regen_fade_speed_ms": s["brake_regen_fade_speed_mps"],
+        "soc_init": s["battery_soc_init"],
+        "drive_type": "AWD" if all(n) else ("FWD" if n[0] else "RWD"),
     }
-    if int(bat["Model"]) == 1:
-        veh["battery_voltage_v"] = float(np.interp(bat["SOC_init"], soc, ocv))
-        veh["battery_resistance_ohm"] = float(bat["R_internal"])
+    if s["battery_model"] == 1:
+        veh["battery_voltage_v"] = float(np.interp(s["battery_soc_init"], np.linspace(0, 1, 11), s["battery_ocv_v"]))
+        veh["battery_resistance_ohm"] = s["battery_r_internal_ohm"]
     return veh
-
-
-# ------------------------------------------------------------------------------- FASTSim model
 
 
 def _array(x) -> dict:

@@ -2,73 +2,19 @@
 trace (cosim/fastsim_check.py): `python -m cosim.cycle` prints the table and writes it to
 out/cycles/fastsim.md; the README quotes it.
 
-The same car: `vehicle_from_summary` turns cosim.cycle.vehicle_summary (mass, rotating inertia of the
-wheels and the rotors, road loads of the maneuver's [road_load], wheel radius, motors, transmission,
-battery pack and resistance, regeneration fade) into fastsim_check's vehicle dict. What FASTSim
-cannot take as the FMU has it, and how it is given instead:
-
-- the motors' loss map (torque x speed): FASTSim's motor efficiency depends on the power fraction
-  only, so the map is given as efficiency over power at the trace's mean moving speed
-  (fastsim_check.loss_map_efficiency; all motors at the same share of their power);
-- the transmission's drag torque: as the rolling resistance it equals, DragTorque / (R_w m g) per
-  driven axle (g 9.81 as the chassis; FASTSim's own is 9.80665), so FASTSim's motor pays it through
-  the transmission's efficiency too, which the FMU's drag at the rotor does not: about 1/eta - 1 =
-  3 % of the drag's energy (1 Wh on the UDDS); the efficiency: the driven axles' mean;
-- the equivalent-circuit battery: an efficiency over C-rate at the open-circuit voltage of
-  Battery.SOC_init behind Battery.R_internal (no SOC dependence);
-- one speed for the whole car (no tyre slip, no cornering, no suspension): FASTSim drives exactly
-  the trace; the FMU's driver follows it within its tracking error.
+The same car: `fastsim_check.vehicle_from_summary` turns cosim.cycle.vehicle_summary of the cycle
+maneuver (its layout, start values, parameter set and [road_load]) into fastsim_check's vehicle
+dict; its doc lists what FASTSim cannot take as the FMU has it and how it is given instead (the
+loss map as efficiency over power at the trace's mean moving speed here). Beyond that, FASTSim has
+one speed for the whole car (no tyre slip, no cornering, no suspension): it drives exactly the
+trace; the FMU's driver follows it within its tracking error.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .fastsim_check import fastsim_cycle, loss_map_efficiency, mean_moving_speed_kmh
-
-G = 9.81
-SHIPPED_MAP = "loss_pmsm_100kw.toml"
-
-
-def vehicle_from_summary(s: dict, loss_map_speed_kmh: float) -> dict:
-    """fastsim_check's vehicle dict of cosim.cycle.vehicle_summary `s` (module doc)."""
-    driven = [m for m in s["motors"] if m["n_motor"] > 0]
-    if not driven:
-        raise ValueError(f"{s['case']}: no motor")
-    m0 = driven[0]
-    if any(m["loss_map"] != m0["loss_map"] or m["p_max_w"] != m0["p_max_w"] for m in driven):
-        raise ValueError(f"{s['case']}: FASTSim has one motor type; the axles differ")
-    if m0["loss_map"]:
-        if m0["loss_map"] != SHIPPED_MAP:
-            raise ValueError(f"no FASTSim efficiency table for LossMap {m0['loss_map']!r}")
-        w_rotor = loss_map_speed_kmh / 3.6 / s["wheel_radius_m"] * m0["trans_ratio"]
-        efficiency: float | tuple = loss_map_efficiency(m0["p_max_w"], m0["t_max_nm"], w_rotor)
-    else:
-        efficiency = 1.0
-    rotors = sum(m["n_motor"] * m["rotor_inertia_kgm2"] * m["trans_ratio"] ** 2 for m in s["motors"])
-    drag_crr = sum(m["drag_torque_nm"] for m in driven) / (s["wheel_radius_m"] * s["mass_kg"] * G)
-    n = [m["n_motor"] for m in s["motors"]]
-    veh = {
-        "mass_kg": s["mass_kg"],
-        "drag_area_m2": s["drag_area_m2"],
-        "air_density": s["air_density_kgm3"],
-        "rolling_coefficient": s["rolling_coefficient"] + drag_crr,
-        "wheel_radius_m": s["wheel_radius_m"],
-        "motor_power_w": s["motor_power_total_w"],
-        "motor_efficiency": efficiency,
-        "battery_capacity_kwh": s["battery_energy_kwh"],
-        "aux_power_w": 0.0,
-        "wheel_inertia_kg_m2": s["n_wheels"] * s["wheel_inertia_kgm2"] + rotors,
-        "transmission_efficiency": float(np.mean([m["trans_efficiency"] for m in driven])),
-        "regen_fade_speed_ms": s["brake_regen_fade_speed_mps"],
-        "soc_init": s["battery_soc_init"],
-        "drive_type": "AWD" if all(n) else ("FWD" if n[0] else "RWD"),
-    }
-    if s["battery_model"] == 1:
-        veh["battery_voltage_v"] = float(np.interp(s["battery_soc_init"], np.linspace(0, 1, 11), s["battery_ocv_v"]))
-        veh["battery_resistance_ohm"] = s["battery_r_internal_ohm"]
-    return veh
-
+from .fastsim_check import fastsim_cycle, mean_moving_speed_kmh, vehicle_from_summary
 
 # (label, FMU figure from cycle.analyse's dict, FASTSim figure from fastsim_cycle's dict, decimals)
 KWH = 3.6e6

@@ -223,12 +223,12 @@ def test_the_fastsim_comparison_gives_fastsim_the_same_car_and_agrees_on_the_udd
     """cosim.fastsim_compare on the UDDS segment (from rest): FASTSim gets the maneuver's car (mass,
     road loads, 4 x 100 kW, the pack, eta 0.97 and the drag as rolling resistance), and on the same
     trace its road loads are the chassis' within 1 % and its consumption the FMU's within 10 %."""
-    from cosim import fastsim_compare
+    from cosim import fastsim_check, fastsim_compare
     from cosim.cycle import vehicle_summary
 
     r = cycles["c1_udds_losses"]
     s = vehicle_summary(r.maneuver)
-    veh = fastsim_compare.vehicle_from_summary(s, 40.0)
+    veh = fastsim_check.vehicle_from_summary(s, 40.0)
     assert veh["mass_kg"] == s["mass_kg"] and veh["drag_area_m2"] == 0.62 and veh["motor_power_w"] == 400e3
     assert veh["transmission_efficiency"] == 0.97
     assert veh["rolling_coefficient"] == pytest.approx(0.010 + 2 * 2.0 / (s["wheel_radius_m"] * s["mass_kg"] * 9.81))
