@@ -23,7 +23,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use super::transmission::{Driveline, Flow};
-use super::{driveshaft, motor, transmission};
+use super::{driveshaft, motor};
 use crate::model::powertrain::axle::AxleParams;
 
 /// Number of states of a drive unit.
@@ -142,14 +142,22 @@ impl Physics {
 
     /// Shaft torque for state `x` and wheel speed `w_w`.
     pub fn shaft_torque(&self, x: &State, w_w: f64) -> f64 {
-        driveshaft::torque(self.k, self.b, x[2], transmission::output_speed(self.ratio, x[1]), w_w)
+        self.shaft_torque_with(1.0 / self.ratio, x, w_w)
+    }
+
+    /// [`Physics::shaft_torque`] with 1/ratio given (the transmission's output speed ω_m/i as
+    /// ω_m·(1/i), eq. 5).
+    #[inline]
+    fn shaft_torque_with(&self, inv_ratio: f64, x: &State, w_w: f64) -> f64 {
+        driveshaft::torque(self.k, self.b, x[2], x[1] * inv_ratio, w_w)
     }
 
     /// J·ω' = T_EM − f T_s/i + T_d (N m) at state `x` with wheel speed `w_w`.
     #[inline]
     fn rotor_net_torque(&self, dl: &Driveline, x: &State, t_s: f64) -> f64 {
         if self.eta == 1.0 && self.drag == 0.0 {
-            return x[0] - transmission::input_torque(self.ratio, t_s);
+            // T_s/i as T_s·(1/i) (eq. 5)
+            return x[0] - t_s * dl.inv_ratio();
         }
         Self::rotor_net_torque_lossy(dl, x, t_s)
     }
@@ -276,7 +284,7 @@ impl DriveUnit {
 
     /// Shaft torque (N m) at wheel speed `w_w`.
     pub fn shaft_torque(&self, w_w: f64) -> f64 {
-        self.physics.shaft_torque(&self.x, w_w)
+        self.physics.shaft_torque_with(self.dl.inv_ratio(), &self.x, w_w)
     }
 
     /// [`DriveUnit::body_torque`] from the shaft torque `t_s` at that wheel speed
@@ -287,7 +295,7 @@ impl DriveUnit {
 
     /// Power lost in the transmission and to the drag (W, ≥ 0) at wheel speed `w_w`.
     pub fn driveline_loss(&self, w_w: f64) -> f64 {
-        self.dl.power_loss(self.physics.shaft_torque(&self.x, w_w), self.x[1])
+        self.dl.power_loss(self.shaft_torque(w_w), self.x[1])
     }
 
     /// The discretizations over `h` for both directions of flow.

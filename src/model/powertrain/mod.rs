@@ -332,7 +332,8 @@ impl Powertrain {
         if self.driveline_lossy {
             unit.dl.rotor_torque_for(t_out, unit.speed())
         } else {
-            transmission::input_torque(unit.physics.ratio, t_out)
+            // t_out/i as t_out·(1/i) (eq. 5)
+            t_out * unit.dl.inv_ratio()
         }
     }
 

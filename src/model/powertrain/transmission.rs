@@ -136,7 +136,7 @@ impl Driveline {
     /// what the motor control commands for a wheel-torque request, so the wheel gets the request.
     pub fn rotor_torque_for(&self, t_out: f64, w_motor: f64) -> f64 {
         if self.lossless() {
-            return input_torque(self.ratio, t_out);
+            return t_out * self.inv_ratio;
         }
         self.flow_factor(t_out, w_motor) * t_out * self.inv_ratio + self.rotor_drag(w_motor)
     }
