@@ -205,23 +205,20 @@ impl Model {
         let mut distributed = distribute(demand, f2r, l2r.front, l2r.rear);
         let delta = if veh.steering_ratio > 0.0 { inp.steering_wheel_angle / veh.steering_ratio } else { 0.0 };
         let yaw_ref = reference_yaw_rate(inp.vx, delta, veh.wheelbase, &p.yaw);
-        let plant = YawPlant {
-            j_z: veh.j_z,
-            wheel_radius_m: veh.wheel_radius,
-            track_m: veh.track_width,
-            two_motors: [n_motor[0] == 2, n_motor[1] == 2],
-            avail_per_wheel: [(0.5 * front_prop, 0.5 * front_regen), (0.5 * rear_prop, 0.5 * rear_regen)],
+        // the plant and the fade-in only for a closed loop that is on
+        let yaw = if closed_loop {
+            let plant = YawPlant {
+                j_z: veh.j_z,
+                wheel_radius_m: veh.wheel_radius,
+                track_m: veh.track_width,
+                two_motors: [n_motor[0] == 2, n_motor[1] == 2],
+                avail_per_wheel: [(0.5 * front_prop, 0.5 * front_regen), (0.5 * rear_prop, 0.5 * rear_regen)],
+            };
+            let fade = fade(inp.vx, p.vectoring.speed_dead_band_kmh);
+            self.yaw_control.step(true, yaw_ref, inp.yaw_rate, fade, &distributed, &plant, &p.yaw, ts)
+        } else {
+            self.yaw_control.idle(yaw_ref)
         };
-        let yaw = self.yaw_control.step(
-            closed_loop,
-            yaw_ref,
-            inp.yaw_rate,
-            fade(inp.vx, p.vectoring.speed_dead_band_kmh),
-            &distributed,
-            &plant,
-            &p.yaw,
-            ts,
-        );
         apply_shift(&mut distributed, yaw.shift_nm);
         let geometry = Geometry {
             wheelbase_m: veh.wheelbase,

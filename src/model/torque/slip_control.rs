@@ -242,26 +242,27 @@ impl SlipPid {
     ///
     /// `pd_scale` (in (0, 1]) multiplies the P and D gains: the speed schedule, [`pd_scale`].
     pub fn step_from(&mut self, w: &WheelSlip, dt_s: f64, params: &SlipControlParams, pd_scale: f64) -> f64 {
-        self.step_checked(w, checked_dt(dt_s), params, checked_gain(pd_scale))
+        let gains = PdGains::new(checked_gain(pd_scale), params);
+        self.step_checked(w, checked_dt(dt_s), params, &gains).unwrap_or(SC_INACTIVE)
     }
 
-    /// [`SlipPid::step_from`] with the step `dt` ([`checked_dt`]) and the P and D gain scale `k`
-    /// ([`checked_gain`]) already checked: what [`SlipControl::step`] calls, having checked them
-    /// once per tick.
+    /// [`SlipPid::step_from`] with the step `dt` ([`checked_dt`]) and the P and D gains
+    /// ([`PdGains`], of a [`checked_gain`] scale) already checked: what [`SlipControl::step`]
+    /// calls, having checked them once per tick. `None` = inactive.
     #[inline]
-    fn step_checked(&mut self, w: &WheelSlip, dt: f64, params: &SlipControlParams, k: f64) -> f64 {
+    fn step_checked(&mut self, w: &WheelSlip, dt: f64, params: &SlipControlParams, gains: &PdGains) -> Option<f64> {
         let WheelSlip { slip, allowed, request_nm, applied_nm } = *w;
         let slip = if slip.is_nan() { 0.0 } else { slip };
         if request_nm.is_nan() || request_nm <= 0.0 {
             self.clear();
-            return SC_INACTIVE;
+            return None;
         }
         let e = slip - allowed;
         let d = match self.prev_slip {
-            Some(prev) if dt > 0.0 => k * params.sc_d * (slip - prev) / dt,
+            Some(prev) if dt > 0.0 => gains.d * (slip - prev) / dt,
             _ => 0.0,
         };
-        let p = k * params.sc_p * e;
+        let p = gains.p * e;
         if !self.engaged {
             // Engage on too much slip, or (`SC.EngageOnRate`) as soon as the P and D parts ask
             // for a cut: a wheel whose slip rises fast is cut before it overshoots the band.
@@ -270,7 +271,7 @@ impl SlipPid {
                 if params.engage_on_rate {
                     self.prev_slip = Some(slip);
                 }
-                return SC_INACTIVE;
+                return None;
             }
             self.clear();
             self.engaged = true;
@@ -291,9 +292,23 @@ impl SlipPid {
         let reduction = p + self.integral_nm + d;
         if e <= 0.0 && reduction <= 0.0 {
             self.clear();
-            return SC_INACTIVE;
+            return None;
         }
-        (request_nm - reduction).max(0.0).min(request_nm)
+        Some((request_nm - reduction).max(0.0).min(request_nm))
+    }
+}
+
+/// The P and D gains of one controller in a tick: `SC_p` and `SC_d` times the speed schedule's
+/// scale `k` (the products as the PID would form them, `k · SC_p`).
+#[derive(Debug, Clone, Copy)]
+struct PdGains {
+    p: f64,
+    d: f64,
+}
+
+impl PdGains {
+    fn new(k: f64, params: &SlipControlParams) -> Self {
+        Self { p: k * params.sc_p, d: k * params.sc_d }
     }
 }
 
@@ -393,8 +408,10 @@ impl SlipControl {
         } else {
             [1.0; 4]
         };
-        // checked once per tick (the fixed gains' scale 1 passes the check as it is)
-        let gain = |s: f64| if schedule { checked_gain(s) } else { 1.0 };
+        // checked once per tick (the fixed gains' scale 1 passes the check as it is), and the
+        // fixed gains formed once
+        let fixed = PdGains::new(1.0, params);
+        let gains = |s: f64| if schedule { PdGains::new(checked_gain(s), params) } else { fixed };
         let dt = checked_dt(dt_s);
         let allowed = allowed_slip(inputs.pedal, params);
         let req = &inputs.request_nm;
@@ -412,7 +429,7 @@ impl SlipControl {
                     let applied = 0.5 * (inputs.applied_nm[l] + inputs.applied_nm[r]);
                     let s = if request < 0.0 { slip[l].min(slip[r]) } else { slip[l].max(slip[r]) };
                     let w = WheelSlip { slip: s, allowed, request_nm: request, applied_nm: applied };
-                    let (t, a) = wheel(&mut self.pid[l], &w, dt, params, gain(scale[l].min(scale[r])));
+                    let (t, a) = wheel(&mut self.pid[l], &w, dt, params, &gains(scale[l].min(scale[r])));
                     self.pid[r].reset();
                     out.torque_nm[l] = t;
                     out.torque_nm[r] = t;
@@ -420,11 +437,13 @@ impl SlipControl {
                     out.active[r] = a;
                 }
                 _ => {
-                    for i in [l, r] {
+                    let mut one = |i: usize| {
                         let w =
                             WheelSlip { slip: slip[i], allowed, request_nm: req[i], applied_nm: inputs.applied_nm[i] };
-                        (out.torque_nm[i], out.active[i]) = wheel(&mut self.pid[i], &w, dt, params, gain(scale[i]));
-                    }
+                        (out.torque_nm[i], out.active[i]) = wheel(&mut self.pid[i], &w, dt, params, &gains(scale[i]));
+                    };
+                    one(l);
+                    one(r);
                 }
             }
         }
@@ -435,9 +454,9 @@ impl SlipControl {
 /// One controller on one wheel (or one-motor axle): traction slip control for a propulsion
 /// request, braking-slip control for a regeneration request (with `SC_regen_active`), the
 /// mirror image on magnitudes. A change of direction starts a fresh controller. Returns the
-/// torque and whether the controller is active. `dt` and the gain scale `k` are checked
+/// torque and whether the controller is active. `dt` and the gains are checked
 /// ([`checked_dt`], [`checked_gain`]).
-fn wheel(pid: &mut SlipPid, w: &WheelSlip, dt: f64, params: &SlipControlParams, k: f64) -> (f64, bool) {
+fn wheel(pid: &mut SlipPid, w: &WheelSlip, dt: f64, params: &SlipControlParams, gains: &PdGains) -> (f64, bool) {
     let braking = w.request_nm < 0.0;
     if braking && !params.sc_regen_active {
         pid.reset();
@@ -455,15 +474,15 @@ fn wheel(pid: &mut SlipPid, w: &WheelSlip, dt: f64, params: &SlipControlParams, 
             request_nm: -w.request_nm,
             applied_nm: -w.applied_nm,
         };
-        let t = pid.step_checked(&m, dt, params, k);
-        if t == SC_INACTIVE {
-            (SC_INACTIVE, false)
-        } else {
-            (-t, true)
+        match pid.step_checked(&m, dt, params, gains) {
+            Some(t) => (-t, true),
+            None => (SC_INACTIVE, false),
         }
     } else {
-        let t = pid.step_checked(w, dt, params, k);
-        (t, t != SC_INACTIVE)
+        match pid.step_checked(w, dt, params, gains) {
+            Some(t) => (t, true),
+            None => (SC_INACTIVE, false),
+        }
     }
 }
 

@@ -170,6 +170,13 @@ impl YawControl {
         self.integral_nm
     }
 
+    /// [`YawControl::step`] of a controller that is off: it resets and asks nothing; the
+    /// reference `target` is still reported.
+    pub fn idle(&mut self, target: YawReference) -> YawOutputs {
+        *self = YawControl::default();
+        YawOutputs { yaw_rate_ref: target.rate, ..Default::default() }
+    }
+
     /// One tick of `dt_s`: the moment and the shift per axle for the distributed wheel torques
     /// `torque_nm` (FL, FR, RL, RR). `active`: `TV_active && TV_closed_loop`; when false the
     /// controller resets and asks nothing (the reference is still reported).
@@ -185,12 +192,11 @@ impl YawControl {
         p: &YawControlParams,
         dt_s: f64,
     ) -> YawOutputs {
+        if !active || fade <= 0.0 || !plant.two_motors.contains(&true) || dt_s.is_nan() || dt_s <= 0.0 {
+            return self.idle(target);
+        }
         let yaw_rate_ref = target.rate;
         let mut out = YawOutputs { yaw_rate_ref, ..Default::default() };
-        if !active || fade <= 0.0 || !plant.two_motors.contains(&true) || dt_s.is_nan() || dt_s <= 0.0 {
-            *self = YawControl::default();
-            return out;
-        }
         // moment per unit shift, each axle's room, and the axles each direction uses
         let gain = plant.track_m / plant.wheel_radius_m; // N·m of moment per N·m of shift
         let mut rooms = [(0.0, 0.0); 2];
