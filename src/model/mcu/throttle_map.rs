@@ -216,8 +216,13 @@ fn check_breakpoints(prefix: &str, bp1: f64, bp2: f64) -> Result<(), String> {
 /// term of `(1−t)a + tb` is). Used across speed so that pedal-monotone
 /// columns stay pedal-monotone after blending.
 fn lerp_ab(a: f64, b: f64, t: f64) -> f64 {
+    lerp_ab_within(a, b, t, [a.min(b), a.max(b)])
+}
+
+/// [`lerp_ab`] with its bounds `[min(a,b), max(a,b)]` already formed (a map cell's edge).
+fn lerp_ab_within(a: f64, b: f64, t: f64, [lo, hi]: [f64; 2]) -> f64 {
     let x = (1.0 - t) * a + t * b;
-    x.clamp(a.min(b), a.max(b))
+    x.clamp(lo, hi)
 }
 
 /// Interpolation exact at `t = 0`, `t = 1` and for `a == b`, never leaving
@@ -313,12 +318,28 @@ pub struct ThrottleMap {
     speed_kmh: Vec<f64>,
     /// `values[j * speed_kmh.len() + i]` = request at `pedal[j]`, `speed_kmh[i]`.
     values: Vec<f64>,
-    /// per cell (j, i), row by row: its corners [(j, i), (j, i + 1), (j + 1, i), (j + 1, i + 1)],
-    /// so a lookup reads one entry
-    cells: Vec<[f64; 4]>,
+    /// per cell (j, i), row by row: its corners and the bounds of its two speed edges, so a
+    /// lookup reads one entry
+    cells: Vec<MapCell>,
     /// The cells of the last lookup (pedal, speed): the inputs move little from one tick to
     /// the next, so the search usually ends at once.
     hint: Hint,
+}
+
+/// One cell of a map: its corners [(j, i), (j, i + 1), (j + 1, i), (j + 1, i + 1)] and the
+/// [min, max] of each of its speed edges (pedal node j, then j + 1), the bounds of [`lerp_ab`]
+/// along them.
+#[derive(Debug, Clone, PartialEq)]
+struct MapCell {
+    corners: [f64; 4],
+    bounds: [[f64; 2]; 2],
+}
+
+impl MapCell {
+    fn new(corners: [f64; 4]) -> Self {
+        let [a, b, c, d] = corners;
+        Self { corners, bounds: [[a.min(b), a.max(b)], [c.min(d), c.max(d)]] }
+    }
 }
 
 /// The last cell indices of a lookup. Not part of the map's value: equal maps stay equal
@@ -395,7 +416,7 @@ impl ThrottleMap {
         let at = |j: usize, i: usize| values[j * n + i];
         let cells = (0..pedal.len() - 1)
             .flat_map(|j| (0..n - 1).map(move |i| (j, i)))
-            .map(|(j, i)| [at(j, i), at(j, i + 1), at(j + 1, i), at(j + 1, i + 1)])
+            .map(|(j, i)| MapCell::new([at(j, i), at(j, i + 1), at(j + 1, i), at(j + 1, i + 1)]))
             .collect();
         Ok(Self { pedal, speed_kmh, values, cells, hint: Hint::default() })
     }
@@ -411,9 +432,9 @@ impl ThrottleMap {
         let (j, tp) = locate(&self.pedal, p, hj);
         let (i, tv) = locate(&self.speed_kmh, v, hi);
         self.hint.0.set((j, i));
-        let c = &self.cells[j * (self.speed_kmh.len() - 1) + i];
-        let r0 = lerp_ab(c[0], c[1], tv);
-        let r1 = lerp_ab(c[2], c[3], tv);
+        let MapCell { corners: c, bounds } = &self.cells[j * (self.speed_kmh.len() - 1) + i];
+        let r0 = lerp_ab_within(c[0], c[1], tv, bounds[0]);
+        let r1 = lerp_ab_within(c[2], c[3], tv, bounds[1]);
         lerp_t(r0, r1, tp)
     }
 
