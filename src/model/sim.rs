@@ -128,6 +128,8 @@ impl Model {
     /// torque management (split, vectoring, distribution, slip control, arbitration), then the
     /// powertrain's motor commands. The chain always runs, so its outputs are live diagnostics
     /// even with external torque requests (which then go to the powertrain unsmoothed).
+    // out of line: compiled apart from the step loop, the chain keeps its registers
+    #[inline(never)]
     fn tick(&mut self) {
         let v = &mut self.vars;
         let (inp, p, out) = (&v.inputs, &v.params, &mut v.outputs);
@@ -270,9 +272,16 @@ impl Model {
         self.powertrain.control_with(p, &own, &out.wheel_request, &inp.derate, p_discharge, p_charge);
     }
 
+    /// Time of grid tick `n`, s: t0 + n·Ts_control.
+    #[inline]
+    fn grid_time(&self, n: u64) -> f64 {
+        self.t0 + n as f64 * self.vars.params.ts_control
+    }
+
     /// Advances from `t` (must be the FMU's time) by `h`. No allocation.
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<(), StepError> {
-        if !(h.is_finite() && h > 0.0) {
+        // finite and > 0 as float compares (NaN fails both)
+        if !(h > 0.0 && h < f64::INFINITY) {
             return Err(StepError::BadStepSize(h));
         }
         let max = MAX_TICKS_PER_STEP * self.vars.params.ts_control;
@@ -288,31 +297,33 @@ impl Model {
         let eps = 1e-9 * ts;
         let t_end = self.t + h;
         let mut cur = self.t;
+        // the time of the next grid tick, formed again only when a tick has run
+        let mut tick_time = self.grid_time(self.next_tick);
         // The tick due at the end of the step is left to the next step (it samples new inputs).
         while cur < t_end - eps {
-            let tick_time = self.t0 + self.next_tick as f64 * ts;
             if tick_time <= cur + eps {
                 self.tick();
                 self.next_tick += 1;
                 cur = tick_time;
                 self.on_grid = true;
+                tick_time = self.grid_time(self.next_tick);
                 continue;
             }
-            let w = self.vars.inputs.wheel_speed;
+            let w = &self.vars.inputs.wheel_speed;
             if self.on_grid && tick_time <= t_end + eps {
                 // a whole tick: the cached discretization, and the grid time itself
-                self.powertrain.advance(ts, &w);
+                self.powertrain.advance(ts, w);
                 cur = tick_time;
                 self.on_grid = false;
             } else {
                 let seg_end = tick_time.min(t_end);
-                self.powertrain.advance(seg_end - cur, &w);
+                self.powertrain.advance(seg_end - cur, w);
                 cur = seg_end;
                 self.on_grid = false;
             }
         }
         // snap to the grid when the step ends on it, so time is never accumulated
-        let grid = self.t0 + self.next_tick as f64 * ts;
+        let grid = tick_time;
         self.t = if (grid - t_end).abs() <= eps { grid } else { t_end };
         self.refresh_outputs();
         Ok(())

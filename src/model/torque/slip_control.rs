@@ -437,13 +437,11 @@ impl SlipControl {
                     out.active[r] = a;
                 }
                 _ => {
-                    let mut one = |i: usize| {
+                    for i in l..=r {
                         let w =
                             WheelSlip { slip: slip[i], allowed, request_nm: req[i], applied_nm: inputs.applied_nm[i] };
                         (out.torque_nm[i], out.active[i]) = wheel(&mut self.pid[i], &w, dt, params, &gains(scale[i]));
-                    };
-                    one(l);
-                    one(r);
+                    }
                 }
             }
         }
@@ -456,6 +454,7 @@ impl SlipControl {
 /// mirror image on magnitudes. A change of direction starts a fresh controller. Returns the
 /// torque and whether the controller is active. `dt` and the gains are checked
 /// ([`checked_dt`], [`checked_gain`]).
+#[inline(always)]
 fn wheel(pid: &mut SlipPid, w: &WheelSlip, dt: f64, params: &SlipControlParams, gains: &PdGains) -> (f64, bool) {
     let braking = w.request_nm < 0.0;
     if braking && !params.sc_regen_active {
