@@ -12,6 +12,16 @@ use crate::fmu::loss_map;
 use crate::fmu::table::{Causality, VarInfo, VarType, Variability};
 use crate::model::Vars;
 
+/// Whether Real value reference `vr` is an input that may take `x` without any check or
+/// warning (with none pending): `x` within the input's range (so not NaN).
+#[inline]
+fn fast_settable(vr: Fmi2ValueReference, x: f64) -> bool {
+    match g::REAL_INPUT_RANGE.get(vr as usize) {
+        Some(&(lo, hi)) => lo <= x && x <= hi,
+        None => false,
+    }
+}
+
 impl Instance {
     /// Index of `vr` of type `ty`, or a logged error naming it.
     fn index(&mut self, func: &str, ty: VarType, vr: Fmi2ValueReference) -> Result<usize, Failed> {
@@ -119,9 +129,9 @@ impl Instance {
     /// Logs an out-of-range input once until a valid value arrives.
     fn warn_input(&mut self, i: usize, valid: bool, args: std::fmt::Arguments) {
         if valid {
-            self.warned[i] = false;
+            self.warned.set(i, false);
         } else if !self.warned[i] {
-            self.warned[i] = true;
+            self.warned.set(i, true);
             self.warn(args);
         }
     }
@@ -129,9 +139,12 @@ impl Instance {
     /// Checks all values first, then sets them, so a rejected call changes nothing. Real inputs
     /// outside their declared range are clamped with a warning; parameters are rejected.
     pub fn set_real(&mut self, vrs: &[Fmi2ValueReference], vals: &[f64]) -> R {
-        // the real-time path, after initialization: inputs within their range, no warning to
-        // clear; one pass checks every value, a second sets them
-        if self.state == State::StepComplete && vrs.iter().zip(vals).all(|(vr, x)| self.fast_settable(*vr, *x)) {
+        // the real-time path, after initialization: inputs within their range, no warning
+        // pending (so none to clear); one pass checks every value, a second sets them
+        if self.state == State::StepComplete
+            && self.warned.none()
+            && vrs.iter().zip(vals).all(|(vr, x)| fast_settable(*vr, *x))
+        {
             if let Some(m) = self.model.as_mut() {
                 self.outputs_dirty = true;
                 for (vr, x) in vrs.iter().zip(vals) {
@@ -144,15 +157,6 @@ impl Instance {
         self.set_real_checked(vrs, vals)
     }
 
-    /// Whether Real value reference `vr` is an input that may take `x` without any check or
-    /// warning: `x` within the input's range (so not NaN), and no warning to clear.
-    #[inline]
-    fn fast_settable(&self, vr: Fmi2ValueReference, x: f64) -> bool {
-        match g::REAL_INPUT_RANGE.get(vr as usize) {
-            Some(&(lo, hi)) => lo <= x && x <= hi && !self.warned[g::REAL_INDEX[vr as usize]],
-            None => false,
-        }
-    }
 
     /// [`Instance::set_real`] for any call: parameters, out-of-range values, before
     /// initialization. Not inlined: the real-time path stays small.

@@ -17,7 +17,7 @@ impl Instance {
         h.u32(self.state as u32);
         h.f64(self.start_time);
         h.u8(self.outputs_dirty as u8);
-        for (set, warned) in self.host_set.iter().zip(&self.warned) {
+        for (set, warned) in self.host_set.iter().zip(self.warned.iter()) {
             h.u8(*set as u8 | (*warned as u8) << 1);
         }
         state::serialize(&h.buf, &self.vars, self.model.as_ref())
@@ -55,7 +55,7 @@ impl Instance {
                 self.outputs_dirty = dirty;
                 for (i, (set, warned)) in flags.iter().enumerate() {
                     self.host_set[i] = *set;
-                    self.warned[i] = *warned;
+                    self.warned.set(i, *warned);
                 }
                 self.strings_c = super::instance::strings_of(&vars);
                 self.vars = vars;

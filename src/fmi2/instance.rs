@@ -41,7 +41,46 @@ pub struct Instance {
     pub(super) outputs_dirty: bool,
     /// an out-of-range warning was logged for this input and no valid value came since:
     /// a host that sets the same bad value at 1 kHz gets one line, not a thousand a second
-    pub(super) warned: [bool; N_VARS],
+    pub(super) warned: Warned,
+}
+
+/// Per variable, whether a warning is pending ([`Instance::warned`]), and how many are: with none
+/// pending, a set of values within their ranges has no flag to look at.
+#[derive(Clone, Debug)]
+pub(super) struct Warned {
+    flags: [bool; N_VARS],
+    pending: usize,
+}
+
+impl Warned {
+    pub(super) const NONE: Self = Self { flags: [false; N_VARS], pending: 0 };
+
+    pub(super) fn set(&mut self, i: usize, warned: bool) {
+        if self.flags[i] != warned {
+            self.flags[i] = warned;
+            if warned {
+                self.pending += 1;
+            } else {
+                self.pending -= 1;
+            }
+        }
+    }
+
+    /// No warning pending.
+    pub(super) fn none(&self) -> bool {
+        self.pending == 0
+    }
+
+    pub(super) fn iter(&self) -> std::slice::Iter<'_, bool> {
+        self.flags.iter()
+    }
+}
+
+impl std::ops::Index<usize> for Warned {
+    type Output = bool;
+    fn index(&self, i: usize) -> &bool {
+        &self.flags[i]
+    }
 }
 
 /// Every String variable of `vars` as a C string, by value reference.
@@ -69,7 +108,7 @@ impl Instance {
             model: None,
             start_time: 0.0,
             outputs_dirty: false,
-            warned: [false; N_VARS],
+            warned: Warned::NONE,
         }
     }
 
@@ -168,7 +207,7 @@ impl Instance {
         self.start_time = 0.0;
         self.strings_c = strings_of(&self.vars);
         self.outputs_dirty = false;
-        self.warned = [false; N_VARS];
+        self.warned = Warned::NONE;
         self.state = State::Instantiated;
         Ok(FMI2_OK)
     }
