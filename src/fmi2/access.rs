@@ -157,7 +157,6 @@ impl Instance {
         self.set_real_checked(vrs, vals)
     }
 
-
     /// [`Instance::set_real`] for any call: parameters, out-of-range values, before
     /// initialization. Not inlined: the real-time path stays small.
     #[inline(never)]
