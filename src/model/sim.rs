@@ -128,6 +128,9 @@ impl Model {
     /// torque management (split, vectoring, distribution, slip control, arbitration), then the
     /// powertrain's motor commands. The chain always runs, so its outputs are live diagnostics
     /// even with external torque requests (which then go to the powertrain unsmoothed).
+    ///
+    /// Each block's outputs are written as soon as it has run, so they are not held (on the
+    /// stack) across the calls of the blocks after it.
     // out of line: compiled apart from the step loop, the chain keeps its registers
     #[inline(never)]
     fn tick(&mut self) {
@@ -161,6 +164,9 @@ impl Model {
             w_driven,
             &p.availability,
         );
+        out.accel_request = avail.accel_request;
+        out.avail_prop = avail.avail_prop_nm;
+        out.avail_regen = avail.avail_regen_nm;
         // brake pedal and driver assistance, blended with regeneration
         let load = AxleLoad {
             mass_kg: veh.mass,
@@ -178,6 +184,8 @@ impl Model {
             None => avail.torque_demand_nm,
         };
         let blended = blend(decel, base, avail.avail_regen_nm, &out.wheel_torque, &bv, &p.brake);
+        out.brake_request = blended.friction_nm;
+        out.regen_share = blended.regen_share;
         // torque management
         let mut demand = blended.demand_nm;
         let mut f2r = torque_split(demand, rear_prop, rear_regen, n_motor[0], n_motor[1], &p.split);
@@ -192,6 +200,9 @@ impl Model {
         } else if both && inp.derate.iter().any(|d| *d < 1.0) {
             f2r = degraded_split(demand, f2r, af, ar);
         }
+        out.torque_demand = demand;
+        out.f2r_front = f2r.front;
+        out.f2r_rear = f2r.rear;
         let scale = VectoringScale {
             steering_ratio: veh.steering_ratio,
             max_steering_angle_rad: veh.max_steering_angle,
@@ -204,6 +215,8 @@ impl Model {
         } else {
             torque_vectoring(inp.steering_wheel_angle, inp.vx, n_motor[0], n_motor[1], &scale, &p.vectoring)
         };
+        out.l2r_front = l2r.front;
+        out.l2r_rear = l2r.rear;
         let mut distributed = distribute(demand, f2r, l2r.front, l2r.rear);
         let delta = if veh.steering_ratio > 0.0 { inp.steering_wheel_angle / veh.steering_ratio } else { 0.0 };
         let yaw_ref = reference_yaw_rate(inp.vx, delta, veh.wheelbase, &p.yaw);
@@ -221,6 +234,8 @@ impl Model {
         } else {
             self.yaw_control.idle(yaw_ref)
         };
+        out.yaw_rate_ref = yaw.yaw_rate_ref;
+        out.yaw_moment_request = yaw.moment_request;
         apply_shift(&mut distributed, yaw.shift_nm);
         let geometry = Geometry {
             wheelbase_m: veh.wheelbase,
@@ -237,6 +252,7 @@ impl Model {
         };
         let mode = RefSpeedMode::from_i32(p.ref_speed.mode).unwrap_or(RefSpeedMode::Measured);
         let ref_speed = reference_speeds(mode, &body, &geometry);
+        out.ref_speed = ref_speed;
         let sc = self.slip_control.step(
             &SlipInputs {
                 wheel_speed_radps: inp.wheel_speed,
@@ -250,24 +266,10 @@ impl Model {
             &p.slip,
             ts,
         );
-        let arbitrated = self.arbitration.step_active(&distributed, &sc.torque_nm, &sc.active, ts, &p.arbitration);
-
-        out.accel_request = avail.accel_request;
-        out.torque_demand = demand;
-        out.avail_prop = avail.avail_prop_nm;
-        out.avail_regen = avail.avail_regen_nm;
-        out.f2r_front = f2r.front;
-        out.f2r_rear = f2r.rear;
-        out.l2r_front = l2r.front;
-        out.l2r_rear = l2r.rear;
         out.slip = sc.slip;
         out.slip_control = sc.torque_nm;
         out.slip_report = sc.slip_report;
-        out.yaw_rate_ref = yaw.yaw_rate_ref;
-        out.brake_request = blended.friction_nm;
-        out.regen_share = blended.regen_share;
-        out.yaw_moment_request = yaw.moment_request;
-        out.ref_speed = ref_speed;
+        let arbitrated = self.arbitration.step_active(&distributed, &sc.torque_nm, &sc.active, ts, &p.arbitration);
         out.wheel_request = if inp.external_request { inp.torque_request } else { arbitrated };
         self.powertrain.control_with(p, &own, &out.wheel_request, &inp.derate, p_discharge, p_charge);
     }
