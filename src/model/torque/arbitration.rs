@@ -129,6 +129,7 @@ impl Arbitration {
 
     /// [`Arbitration::step`] with the controllers' own activity flags (`active`), which also
     /// covers braking-slip control in regeneration, whose torques are negative.
+    #[inline(always)]
     pub fn step_active(
         &mut self,
         distributed_nm: &[f64; 4],
