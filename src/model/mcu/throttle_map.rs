@@ -424,6 +424,7 @@ impl ThrottleMap {
     /// Acceleration request [-] (fraction of available torque) at `pedal`
     /// [-] and `speed_kmh` [km/h]. Bilinear, no allocation; see the module
     /// doc for clamping and the hold above `MaxSpeed`.
+    #[inline(always)]
     pub fn lookup(&self, pedal: f64, speed_kmh: f64) -> f64 {
         let p = if pedal.is_nan() { 0.0 } else { pedal.clamp(0.0, 1.0) };
         let v_max = self.speed_kmh[self.speed_kmh.len() - 1];
@@ -485,6 +486,7 @@ impl ThrottleMaps {
     }
 
     /// Acceleration request [-] of `mode` at `pedal` [-], `speed_kmh` [km/h].
+    #[inline(always)]
     pub fn lookup(&self, mode: DrivingMode, pedal: f64, speed_kmh: f64) -> f64 {
         self.get(mode).lookup(pedal, speed_kmh)
     }
