@@ -386,6 +386,7 @@ impl SlipControl {
 
     /// One control tick of `dt_s` [s]. `n_motor` is
     /// `[PTparams.FrontAxle.N_motor, PTparams.RearAxle.N_motor]`.
+    #[inline(always)]
     pub fn step(
         &mut self,
         inputs: &SlipInputs,
