@@ -282,8 +282,8 @@ impl Model {
 
     /// Advances from `t` (must be the FMU's time) by `h`. No allocation.
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<(), StepError> {
-        // finite and > 0 as float compares (NaN fails both)
-        if !(h > 0.0 && h < f64::INFINITY) {
+        // > 0 and finite (h·0 is NaN for an infinite h; NaN fails both compares)
+        if !(h > 0.0 && h * 0.0 == 0.0) {
             return Err(StepError::BadStepSize(h));
         }
         let max = MAX_TICKS_PER_STEP * self.vars.params.ts_control;
