@@ -282,7 +282,8 @@ impl Model {
 
     /// Advances from `t` (must be the FMU's time) by `h`. No allocation.
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<(), StepError> {
-        // > 0 and finite (h·0 is NaN for an infinite h; NaN fails both compares)
+        // > 0 and finite (h·0 is NaN for an infinite h; NaN fails both compares): two float
+        // operations, where `h.is_finite()` or `h < ∞` would become a float-class test on the bits
         if !(h > 0.0 && h * 0.0 == 0.0) {
             return Err(StepError::BadStepSize(h));
         }

@@ -314,8 +314,9 @@ impl PdGains {
 
 /// The control step [s] a controller integrates with: `dt_s` when finite and > 0, else 0.
 fn checked_dt(dt_s: f64) -> f64 {
-    // finite and > 0 as float compares (NaN fails both)
-    if dt_s > 0.0 && dt_s < f64::INFINITY {
+    // > 0 and finite (dt·0 is NaN for an infinite dt; NaN fails both compares): two float
+    // operations, where `dt < ∞` would become a float-class test on the bits
+    if dt_s > 0.0 && dt_s * 0.0 == 0.0 {
         dt_s
     } else {
         0.0

@@ -153,7 +153,8 @@ pub fn dead_zone(u: f64, half_width: f64) -> f64 {
 /// `Vehicle.vx` [m/s]. `TV_active` and the motor check are not applied here.
 pub fn vectoring_bias(swa_rad: f64, vx_mps: f64, scale: &VectoringScale, params: &VectoringParams) -> f64 {
     let VectoringScale { steering_ratio, max_steering_angle_rad: delta_max, max_speed_kmh: v_max } = *scale;
-    let usable = |x: f64| x.is_finite() && x > 0.0;
+    // > 0 and finite (x·0 is NaN for an infinite x; NaN fails both compares)
+    let usable = |x: f64| x > 0.0 && x * 0.0 == 0.0;
     let road_wheel = params.normalization == 0;
     if !usable(v_max) || (road_wheel && (!usable(steering_ratio) || !usable(delta_max))) {
         return 0.0;
@@ -196,6 +197,7 @@ pub fn axle_l2r(swa_rad: f64, vx_mps: f64, n_motor: u32, scale: &VectoringScale,
 
 /// `TM.L2R.Front` and `TM.L2R.Rear` [-] for the layout
 /// (`n_motor_front`, `n_motor_rear` = `PTparams.<Axle>.N_motor`).
+#[inline]
 pub fn torque_vectoring(
     swa_rad: f64,
     vx_mps: f64,
