@@ -319,7 +319,8 @@ impl Model {
                 cur = tick_time;
                 self.on_grid = false;
             } else {
-                let seg_end = tick_time.min(t_end);
+                // `tick_time.min(t_end)` for the finite t_end, without min's NaN handling
+                let seg_end = if tick_time < t_end { tick_time } else { t_end };
                 self.powertrain.advance(seg_end - cur, w);
                 cur = seg_end;
                 self.on_grid = false;
