@@ -424,6 +424,7 @@ impl ThrottleMap {
     /// Acceleration request [-] (fraction of available torque) at `pedal`
     /// [-] and `speed_kmh` [km/h]. Bilinear, no allocation; see the module
     /// doc for clamping and the hold above `MaxSpeed`.
+    // inlined into the model's tick (as `ThrottleMaps::lookup`)
     #[inline(always)]
     pub fn lookup(&self, pedal: f64, speed_kmh: f64) -> f64 {
         let p = if pedal.is_nan() { 0.0 } else { pedal.clamp(0.0, 1.0) };
@@ -486,6 +487,7 @@ impl ThrottleMaps {
     }
 
     /// Acceleration request [-] of `mode` at `pedal` [-], `speed_kmh` [km/h].
+    // inlined into the model's tick
     #[inline(always)]
     pub fn lookup(&self, mode: DrivingMode, pedal: f64, speed_kmh: f64) -> f64 {
         self.get(mode).lookup(pedal, speed_kmh)

@@ -129,6 +129,7 @@ impl Arbitration {
 
     /// [`Arbitration::step`] with the controllers' own activity flags (`active`), which also
     /// covers braking-slip control in regeneration, whose torques are negative.
+    // inlined into the model's tick: no frame, the slip controller's results are not stored
     #[inline(always)]
     pub fn step_active(
         &mut self,

@@ -387,6 +387,7 @@ impl SlipControl {
 
     /// One control tick of `dt_s` [s]. `n_motor` is
     /// `[PTparams.FrontAxle.N_motor, PTparams.RearAxle.N_motor]`.
+    // inlined into the model's tick: its input and output structs are then never built
     #[inline(always)]
     pub fn step(
         &mut self,
@@ -456,6 +457,7 @@ impl SlipControl {
 /// mirror image on magnitudes. A change of direction starts a fresh controller. Returns the
 /// torque and whether the controller is active. `dt` and the gains are checked
 /// ([`checked_dt`], [`checked_gain`]).
+// inlined into the per-wheel loop: no call per wheel, the wheel's values stay in registers
 #[inline(always)]
 fn wheel(pid: &mut SlipPid, w: &WheelSlip, dt: f64, params: &SlipControlParams, gains: &PdGains) -> (f64, bool) {
     let braking = w.request_nm < 0.0;
