@@ -117,9 +117,8 @@ impl Model {
     /// Recomputes the outputs from the state and the current inputs (the wheel drive torques
     /// depend directly on the wheel speeds through the shaft damping). No allocation.
     pub fn refresh_outputs(&mut self) {
-        let w = self.vars.inputs.wheel_speed;
-        self.powertrain.outputs(&w, &mut self.vars.outputs);
         let (inp, out) = (&self.vars.inputs, &mut self.vars.outputs);
+        self.powertrain.outputs(&inp.wheel_speed, out);
         (out.battery_discharge_limit, out.battery_charge_limit) =
             self.powertrain.battery.power_limits(&self.vars.params.battery, inp.p_discharge, inp.p_charge);
     }
