@@ -418,9 +418,11 @@ impl SlipControl {
         let dt = checked_dt(dt_s);
         let allowed = allowed_slip(inputs.pedal, params);
         let req = &inputs.request_nm;
-        for (axle, &n) in n_motor.iter().enumerate() {
+        // a range loop, which the compiler unrolls: each axle's wheel indices are constants
+        #[allow(clippy::needless_range_loop)]
+        for axle in 0..2 {
             let (l, r) = (2 * axle, 2 * axle + 1);
-            match n {
+            match n_motor[axle] {
                 0 => {
                     self.pid[l].reset();
                     self.pid[r].reset();
