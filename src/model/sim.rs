@@ -117,9 +117,8 @@ impl Model {
     /// Recomputes the outputs from the state and the current inputs (the wheel drive torques
     /// depend directly on the wheel speeds through the shaft damping). No allocation.
     pub fn refresh_outputs(&mut self) {
-        let w = self.vars.inputs.wheel_speed;
-        self.powertrain.outputs(&w, &mut self.vars.outputs);
         let (inp, out) = (&self.vars.inputs, &mut self.vars.outputs);
+        self.powertrain.outputs(&inp.wheel_speed, out);
         (out.battery_discharge_limit, out.battery_charge_limit) =
             self.powertrain.battery.power_limits(&self.vars.params.battery, inp.p_discharge, inp.p_charge);
     }
@@ -128,6 +127,11 @@ impl Model {
     /// torque management (split, vectoring, distribution, slip control, arbitration), then the
     /// powertrain's motor commands. The chain always runs, so its outputs are live diagnostics
     /// even with external torque requests (which then go to the powertrain unsmoothed).
+    ///
+    /// Each block's outputs are written as soon as it has run, so they are not held (on the
+    /// stack) across the calls of the blocks after it.
+    // out of line: compiled apart from the step loop, the chain keeps its registers
+    #[inline(never)]
     fn tick(&mut self) {
         let v = &mut self.vars;
         let (inp, p, out) = (&v.inputs, &v.params, &mut v.outputs);
@@ -159,6 +163,9 @@ impl Model {
             w_driven,
             &p.availability,
         );
+        out.accel_request = avail.accel_request;
+        out.avail_prop = avail.avail_prop_nm;
+        out.avail_regen = avail.avail_regen_nm;
         // brake pedal and driver assistance, blended with regeneration
         let load = AxleLoad {
             mass_kg: veh.mass,
@@ -176,6 +183,8 @@ impl Model {
             None => avail.torque_demand_nm,
         };
         let blended = blend(decel, base, avail.avail_regen_nm, &out.wheel_torque, &bv, &p.brake);
+        out.brake_request = blended.friction_nm;
+        out.regen_share = blended.regen_share;
         // torque management
         let mut demand = blended.demand_nm;
         let mut f2r = torque_split(demand, rear_prop, rear_regen, n_motor[0], n_motor[1], &p.split);
@@ -190,6 +199,9 @@ impl Model {
         } else if both && inp.derate.iter().any(|d| *d < 1.0) {
             f2r = degraded_split(demand, f2r, af, ar);
         }
+        out.torque_demand = demand;
+        out.f2r_front = f2r.front;
+        out.f2r_rear = f2r.rear;
         let scale = VectoringScale {
             steering_ratio: veh.steering_ratio,
             max_steering_angle_rad: veh.max_steering_angle,
@@ -202,26 +214,27 @@ impl Model {
         } else {
             torque_vectoring(inp.steering_wheel_angle, inp.vx, n_motor[0], n_motor[1], &scale, &p.vectoring)
         };
+        out.l2r_front = l2r.front;
+        out.l2r_rear = l2r.rear;
         let mut distributed = distribute(demand, f2r, l2r.front, l2r.rear);
         let delta = if veh.steering_ratio > 0.0 { inp.steering_wheel_angle / veh.steering_ratio } else { 0.0 };
         let yaw_ref = reference_yaw_rate(inp.vx, delta, veh.wheelbase, &p.yaw);
-        let plant = YawPlant {
-            j_z: veh.j_z,
-            wheel_radius_m: veh.wheel_radius,
-            track_m: veh.track_width,
-            two_motors: [n_motor[0] == 2, n_motor[1] == 2],
-            avail_per_wheel: [(0.5 * front_prop, 0.5 * front_regen), (0.5 * rear_prop, 0.5 * rear_regen)],
+        // the plant and the fade-in only for a closed loop that is on
+        let yaw = if closed_loop {
+            let plant = YawPlant {
+                j_z: veh.j_z,
+                wheel_radius_m: veh.wheel_radius,
+                track_m: veh.track_width,
+                two_motors: [n_motor[0] == 2, n_motor[1] == 2],
+                avail_per_wheel: [(0.5 * front_prop, 0.5 * front_regen), (0.5 * rear_prop, 0.5 * rear_regen)],
+            };
+            let fade = fade(inp.vx, p.vectoring.speed_dead_band_kmh);
+            self.yaw_control.step(true, yaw_ref, inp.yaw_rate, fade, &distributed, &plant, &p.yaw, ts)
+        } else {
+            self.yaw_control.idle(yaw_ref)
         };
-        let yaw = self.yaw_control.step(
-            closed_loop,
-            yaw_ref,
-            inp.yaw_rate,
-            fade(inp.vx, p.vectoring.speed_dead_band_kmh),
-            &distributed,
-            &plant,
-            &p.yaw,
-            ts,
-        );
+        out.yaw_rate_ref = yaw.yaw_rate_ref;
+        out.yaw_moment_request = yaw.moment_request;
         apply_shift(&mut distributed, yaw.shift_nm);
         let geometry = Geometry {
             wheelbase_m: veh.wheelbase,
@@ -238,6 +251,7 @@ impl Model {
         };
         let mode = RefSpeedMode::from_i32(p.ref_speed.mode).unwrap_or(RefSpeedMode::Measured);
         let ref_speed = reference_speeds(mode, &body, &geometry);
+        out.ref_speed = ref_speed;
         let sc = self.slip_control.step(
             &SlipInputs {
                 wheel_speed_radps: inp.wheel_speed,
@@ -251,31 +265,25 @@ impl Model {
             &p.slip,
             ts,
         );
-        let arbitrated = self.arbitration.step_active(&distributed, &sc.torque_nm, &sc.active, ts, &p.arbitration);
-
-        out.accel_request = avail.accel_request;
-        out.torque_demand = demand;
-        out.avail_prop = avail.avail_prop_nm;
-        out.avail_regen = avail.avail_regen_nm;
-        out.f2r_front = f2r.front;
-        out.f2r_rear = f2r.rear;
-        out.l2r_front = l2r.front;
-        out.l2r_rear = l2r.rear;
         out.slip = sc.slip;
         out.slip_control = sc.torque_nm;
         out.slip_report = sc.slip_report;
-        out.yaw_rate_ref = yaw.yaw_rate_ref;
-        out.brake_request = blended.friction_nm;
-        out.regen_share = blended.regen_share;
-        out.yaw_moment_request = yaw.moment_request;
-        out.ref_speed = ref_speed;
+        let arbitrated = self.arbitration.step_active(&distributed, &sc.torque_nm, &sc.active, ts, &p.arbitration);
         out.wheel_request = if inp.external_request { inp.torque_request } else { arbitrated };
         self.powertrain.control_with(p, &own, &out.wheel_request, &inp.derate, p_discharge, p_charge);
     }
 
+    /// Time of grid tick `n`, s: t0 + n·Ts_control.
+    #[inline]
+    fn grid_time(&self, n: u64) -> f64 {
+        self.t0 + n as f64 * self.vars.params.ts_control
+    }
+
     /// Advances from `t` (must be the FMU's time) by `h`. No allocation.
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<(), StepError> {
-        if !(h.is_finite() && h > 0.0) {
+        // > 0 and finite (h·0 is NaN for an infinite h; NaN fails both compares): two float
+        // operations, where `h.is_finite()` or `h < ∞` would become a float-class test on the bits
+        if !(h > 0.0 && h * 0.0 == 0.0) {
             return Err(StepError::BadStepSize(h));
         }
         let max = MAX_TICKS_PER_STEP * self.vars.params.ts_control;
@@ -291,31 +299,34 @@ impl Model {
         let eps = 1e-9 * ts;
         let t_end = self.t + h;
         let mut cur = self.t;
+        // the time of the next grid tick, formed again only when a tick has run
+        let mut tick_time = self.grid_time(self.next_tick);
         // The tick due at the end of the step is left to the next step (it samples new inputs).
         while cur < t_end - eps {
-            let tick_time = self.t0 + self.next_tick as f64 * ts;
             if tick_time <= cur + eps {
                 self.tick();
                 self.next_tick += 1;
                 cur = tick_time;
                 self.on_grid = true;
+                tick_time = self.grid_time(self.next_tick);
                 continue;
             }
-            let w = self.vars.inputs.wheel_speed;
+            let w = &self.vars.inputs.wheel_speed;
             if self.on_grid && tick_time <= t_end + eps {
                 // a whole tick: the cached discretization, and the grid time itself
-                self.powertrain.advance(ts, &w);
+                self.powertrain.advance(ts, w);
                 cur = tick_time;
                 self.on_grid = false;
             } else {
-                let seg_end = tick_time.min(t_end);
-                self.powertrain.advance(seg_end - cur, &w);
+                // `tick_time.min(t_end)` for the finite t_end, without min's NaN handling
+                let seg_end = if tick_time < t_end { tick_time } else { t_end };
+                self.powertrain.advance(seg_end - cur, w);
                 cur = seg_end;
                 self.on_grid = false;
             }
         }
         // snap to the grid when the step ends on it, so time is never accumulated
-        let grid = self.t0 + self.next_tick as f64 * ts;
+        let grid = tick_time;
         self.t = if (grid - t_end).abs() <= eps { grid } else { t_end };
         self.refresh_outputs();
         Ok(())
