@@ -3,6 +3,7 @@
 /// Cell index `i` (so `axis[i] <= x <= axis[i+1]`) and fraction in [0, 1]
 /// for an `x` already clamped to the axis range. `hint`: the cell of the last lookup, taken when
 /// `x` is still in it (`usize::MAX`: none); the result is the search's either way.
+#[inline]
 pub fn locate(axis: &[f64], x: f64, hint: usize) -> (usize, f64) {
     let n = axis.len();
     // the cell the search below would find: the last node ≤ x, within [0, n − 2]

@@ -381,6 +381,19 @@ impl Powertrain {
                 }
             }
         }
+        let (pos, neg) = power_limit::sums(&p_req[..n]);
+        if !power_limit::could_limit(pos, -neg, p_discharge, p_charge, threshold) {
+            // the battery limits nothing (what `arbitrate` would find): each motor on its own
+            // limits
+            let mut u = 0;
+            for axle in self.axles.iter_mut() {
+                for unit in axle.units_mut() {
+                    unit.cmd = t_req[u];
+                    u += 1;
+                }
+            }
+            return;
+        }
         let lim = power_limit::arbitrate(&p_req, n, p_discharge, p_charge, threshold);
         let mut u = 0;
         for (a, axle) in self.axles.iter_mut().enumerate() {
