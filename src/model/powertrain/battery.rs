@@ -281,6 +281,31 @@ mod tests {
     }
 
     #[test]
+    fn the_kept_segment_end_is_what_the_circuit_gives_at_the_present_soc() {
+        // The terminal quantities kept at a segment's end serve the outputs and the next
+        // segment's start: they must be the circuit's at the SOC after the segment, and a restore
+        // to another SOC must not reuse them.
+        let p = pack();
+        let mut b = Battery::new(&p);
+        let (p0, p1) = (40e3, 120e3);
+        b.advance(0.001, p0, p1);
+        assert_eq!(b.terminal(p1), terminal(p1, p.ocv(b.soc), p.r_internal_ohm));
+        assert_eq!(b.terminal(p0), terminal(p0, p.ocv(b.soc), p.r_internal_ohm));
+        // the next segment starts from the kept end: the same SOC as computing it afresh
+        let mut fresh = b.clone();
+        fresh.at = (f64::NAN, Terminal::default());
+        b.advance(0.001, p1, -30e3);
+        fresh.advance(0.001, p1, -30e3);
+        assert_eq!(b.soc, fresh.soc);
+        let mut w = Writer::default();
+        b.save(&mut w);
+        let mut other = Battery::new(&BatteryParams { soc_init: 0.3, ..p.clone() });
+        other.advance(0.001, p1, -30e3);
+        other.restore(&mut Reader::new(&w.buf)).unwrap();
+        assert_eq!(other.terminal(-30e3), terminal(-30e3, p.ocv(b.soc), p.r_internal_ohm));
+    }
+
+    #[test]
     fn current_and_voltage_limits_give_the_power_at_the_tighter_current() {
         let mut p = pack();
         p.model = 1;

@@ -647,6 +647,28 @@ mod tests {
     }
 
     #[test]
+    fn below_the_battery_threshold_each_motor_takes_its_own_limited_request() {
+        // at 20 rad/s wheel speed these requests ask some tens of kW, below the arbitration's
+        // threshold of 0.75 × 250 kW, so the battery limits nothing and every command is the
+        // request through the motor's own limits alone
+        let w = [20.0; 4];
+        let v = shipped("awd_2x2.toml").unwrap();
+        let p = &v.params;
+        let mut pt = Powertrain::new(p, &w);
+        let req = [300.0, -200.0, 5000.0, 100.0];
+        let own = pt.own_limits(p, &[1.0; 6]);
+        pt.control(p, &req, &[1.0; 6], 250e3, -75e3);
+        let asked: f64 = pt.axles.iter().flat_map(|a| a.units()).map(|u| (u.cmd * u.speed()).abs()).sum();
+        assert!(asked < 0.75 * 250e3, "{asked}");
+        for (u, unit) in pt.axles.iter().flat_map(|a| a.units()).enumerate() {
+            let want = motor::apply(req[u] * unit.dl.inv_ratio(), unit.speed(), own[u]);
+            assert_eq!(unit.cmd, want, "unit {u}");
+        }
+        // the 5000 N m request is cut to the motor's own torque limit
+        assert_eq!(pt.axles[1].units()[0].cmd, p.rear.motor.t_max);
+    }
+
+    #[test]
     fn battery_power_never_exceeds_the_limit_in_steady_state() {
         // 4 motors asking 2000 N m each at 100 rad/s wheel speed: 800 kW against 250 kW.
         let w = [100.0; 4];
