@@ -393,7 +393,9 @@ def main(argv=None):
     if tables:
         (out / "fastsim.md").write_text(
             "FMU + CommonRoad chassis against FASTSim 3.1 on the same car and trace (`python -m cosim.cycle`;"
-            " cosim/fastsim_compare.py says how the car is given to FASTSim)\n\n" + "\n\n".join(tables) + "\n"
+            " cosim/fastsim_check.py's vehicle_from_summary says how the car is given to FASTSim)\n\n"
+            + "\n\n".join(tables)
+            + "\n"
         )
     print(f"\n{len(results)} runs in {wall:.0f} s wall; PNG, JSON and fastsim.md files in {out}/")
 

@@ -8,7 +8,8 @@ for cross-checking the battery-terminal Wh/km of a drive-cycle run of the FMU an
 `python -m cosim.fastsim_check [params.toml ...]` prints a table (UDDS, HWFET, 100 km/h) for the
 vehicle of each parameter file (default: params/default.toml and params/losses.toml).
 
-The vehicle is a plain dict in SI units (`default_vehicle()` gives every key with its source):
+The vehicle is a plain dict in SI units (`vehicle_from_summary` says where each key of a
+parameter file's or a cycle maneuver's car comes from):
 
     mass_kg, drag_area_m2 (c_d A), air_density, rolling_coefficient, wheel_radius_m
     motor_power_w             total peak power of all motors, lumped into one FASTSim machine
@@ -191,12 +192,13 @@ def vehicle_from_summary(s: dict, loss_map_speed_kmh: float) -> dict:
     - the motors: one FASTSim machine of all motors' peak power (FASTSim has one motor type);
       aux load 0 (the FMU has none).
     """
+    name = s.get("case", s["layout"])
     driven = [m for m in s["motors"] if m["n_motor"] > 0]
     if not driven:
-        raise ValueError(f"{s['case']}: no motor")
+        raise ValueError(f"{name}: no motor")
     m0 = driven[0]
     if any(m["loss_map"] != m0["loss_map"] or m["p_max_w"] != m0["p_max_w"] for m in driven):
-        raise ValueError(f"{s['case']}: FASTSim has one motor type; the axles differ")
+        raise ValueError(f"{name}: FASTSim has one motor type; the axles differ")
     if m0["loss_map"]:
         if m0["loss_map"] != SHIPPED_MAP:
             raise ValueError(f"no FASTSim efficiency table for LossMap {m0['loss_map']!r}")

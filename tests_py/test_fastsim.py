@@ -6,6 +6,7 @@ fade moves braking energy to the friction brake; energy is conserved on UDDS; an
 plausible Wh/km. fastsim is a pinned requirement: if it does not import, this module fails."""
 
 import math
+import re
 
 import fastsim
 import numpy as np
@@ -176,3 +177,16 @@ def test_default_vehicle_from_the_repository():
     assert awd["battery_resistance_ohm"] == 0.1 and awd["battery_voltage_v"] == pytest.approx(384.0)
     grid, vals = awd["motor_efficiency"]
     assert grid[0] == -1.0 and grid[-1] == 1.0 and 0.9 < max(vals) < 1.0
+
+
+def test_a_car_fastsim_cannot_take_is_refused_by_name(tmp_path):
+    """No motor, or two different motor types (FASTSim has one machine): a ValueError naming the
+    parameter file, for a parameter file's car as for a cycle maneuver's."""
+    none = tmp_path / "no_motor.toml"
+    none.write_text("[PTparams.FrontAxle]\nN_motor = 0\n[PTparams.RearAxle]\nN_motor = 0\n")
+    with pytest.raises(ValueError, match=re.escape("no_motor.toml: no motor")):
+        default_vehicle(str(none))
+    mixed = tmp_path / "mixed.toml"
+    mixed.write_text("[PTparams.RearAxle.Motor]\nP_max_EM = 150000.0\n")
+    with pytest.raises(ValueError, match=re.escape("mixed.toml: FASTSim has one motor type")):
+        default_vehicle(str(mixed))

@@ -123,8 +123,9 @@ pub struct Battery {
     /// 1 / R [1/Ω], 0 for the ideal model.
     inv_r: f64,
     /// (P, the terminal quantities at the present SOC for the terminal power P): the last
-    /// segment end's, reused by the outputs and the next segment's start (P = NaN: none).
-    at: (f64, Terminal),
+    /// segment end's, reused by the outputs and the next segment's start (None: none yet, or
+    /// the SOC was restored).
+    at: Option<(f64, Terminal)>,
     /// 1 / (3600·`Battery.Capacity`) [1/C], 0 without a capacity.
     per_coulomb: f64,
     /// The open-circuit voltage table (fixed parameters, copied at initialization).
@@ -142,7 +143,7 @@ impl Battery {
             ocv: p.ocv(p.soc_init),
             r,
             inv_r: if r > 0.0 { 1.0 / r } else { 0.0 },
-            at: (f64::NAN, Terminal::default()),
+            at: None,
             per_coulomb,
             table: p.clone(),
         }
@@ -150,8 +151,10 @@ impl Battery {
 
     /// The terminal quantities now, for the terminal power `p_w`.
     pub fn terminal(&self, p_w: f64) -> Terminal {
-        if p_w == self.at.0 {
-            return self.at.1;
+        if let Some((p, t)) = self.at {
+            if p == p_w {
+                return t;
+            }
         }
         terminal(p_w, self.ocv, self.r)
     }
@@ -201,7 +204,10 @@ impl Battery {
     /// `p1_w` (trapezoidal in the current, at the segment's starting open-circuit voltage).
     pub fn advance(&mut self, h: f64, p0_w: f64, p1_w: f64) {
         let i = if self.r > 0.0 {
-            let i0 = if p0_w == self.at.0 { self.at.1.current } else { terminal(p0_w, self.ocv, self.r).current };
+            let i0 = match self.at {
+                Some((p, t)) if p == p0_w => t.current,
+                _ => terminal(p0_w, self.ocv, self.r).current,
+            };
             0.5 * (i0 + terminal(p1_w, self.ocv, self.r).current)
         } else if self.ocv > 0.0 {
             0.5 * (p0_w + p1_w) / self.ocv
@@ -211,7 +217,7 @@ impl Battery {
         self.soc -= i * h * self.per_coulomb;
         self.ocv = self.table.ocv(self.soc);
         if self.r > 0.0 {
-            self.at = (p1_w, terminal(p1_w, self.ocv, self.r));
+            self.at = Some((p1_w, terminal(p1_w, self.ocv, self.r)));
         }
     }
 }
@@ -225,7 +231,7 @@ impl Snapshot for Battery {
     fn restore(&mut self, r: &mut Reader) -> Result<(), String> {
         self.soc = r.f64()?;
         self.ocv = self.table.ocv(self.soc);
-        self.at = (f64::NAN, Terminal::default());
+        self.at = None;
         Ok(())
     }
 }
@@ -293,7 +299,7 @@ mod tests {
         assert_eq!(b.terminal(p0), terminal(p0, p.ocv(b.soc), p.r_internal_ohm));
         // the next segment starts from the kept end: the same SOC as computing it afresh
         let mut fresh = b.clone();
-        fresh.at = (f64::NAN, Terminal::default());
+        fresh.at = None;
         b.advance(0.001, p1, -30e3);
         fresh.advance(0.001, p1, -30e3);
         assert_eq!(b.soc, fresh.soc);

@@ -340,6 +340,7 @@ impl DriveUnit {
         }
     }
 
+    /// Discretizes the other segment length `h` (a new final partial tick).
     // out of line: most segments are whole ticks or repeat the last other length
     #[cold]
     #[inline(never)]
@@ -347,6 +348,7 @@ impl DriveUnit {
         self.other = Self::both(&self.physics, h);
     }
 
+    /// Rotor torque (N m) and speed (rad/s).
     pub fn torque(&self) -> f64 {
         self.x[0]
     }

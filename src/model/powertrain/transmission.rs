@@ -29,12 +29,14 @@ pub enum Flow {
     Still = 2,
 }
 
-/// Speed on the driveshaft side for rotor speed `w_motor`.
+/// Speed on the driveshaft side for rotor speed `w_motor` (eq. 5 as the report writes it; the
+/// drive units multiply by their 1/ratio instead, and the tests check the two agree).
 pub fn output_speed(ratio: f64, w_motor: f64) -> f64 {
     w_motor / ratio
 }
 
-/// Torque the driveshaft puts back on the rotor for a shaft torque `t_out` (lossless).
+/// Torque the driveshaft puts back on the rotor for a shaft torque `t_out` (lossless; eq. 5 as
+/// the report writes it, see [`output_speed`]).
 pub fn input_torque(ratio: f64, t_out: f64) -> f64 {
     t_out / ratio
 }
@@ -48,10 +50,10 @@ pub struct Driveline {
     pub eta: f64,
     /// drag of this unit referred to the wheel side, N m, ≥ 0
     pub drag: f64,
+    /// 1 / ratio (every path multiplies by it instead of dividing by the ratio)
+    inv_ratio: f64,
     /// 1/η; the drag at the rotor, N m; 1 / the rotor speed where the drag's fade ends, s/rad
     inv_eta: f64,
-    /// 1 / ratio (the lossy paths multiply by it)
-    inv_ratio: f64,
     rotor_drag_nm: f64,
     inv_fade: f64,
 }
@@ -192,6 +194,20 @@ mod tests {
         assert_eq!(d.rotor_torque_for(t, w), t / r);
         assert_eq!(d.shaft_torque_for(200.0, w), 200.0 * r);
         assert_eq!(d.power_loss(t, w), 0.0);
+    }
+
+    #[test]
+    fn the_reciprocal_forms_agree_with_eq_5() {
+        // the drive units multiply by 1/ratio: within one rounding of eq. 5's division
+        for r in [0.1, 3.7, 9.0, 10.5, 17.3] {
+            let d = Driveline::new(r, 1.0, 0.0);
+            for k in 0..400 {
+                let x = -5000.0 + 25.3 * k as f64;
+                assert!((x * d.inv_ratio() - input_torque(r, x)).abs() <= 4e-16 * input_torque(r, x).abs(), "{r} {x}");
+                assert!((x * d.inv_ratio() - output_speed(r, x)).abs() <= 4e-16 * output_speed(r, x).abs(), "{r} {x}");
+                assert_eq!(d.rotor_torque_for(x, 100.0), x * d.inv_ratio());
+            }
+        }
     }
 
     #[test]
