@@ -1,0 +1,146 @@
+"""Every output of the FMU at every step, for checking that a change to the step path changes
+nothing (or only the lossy layouts) before its speed is measured with `make bench`.
+
+    python bench/outputs_identity.py dump target/fmu/EvPropulsion.fmu before.npz
+    ... change the code, make fmu ...
+    python bench/outputs_identity.py dump target/fmu/EvPropulsion.fmu after.npz
+    python bench/outputs_identity.py compare before.npz after.npz
+
+`dump` runs 32 configurations through fmpy's FMU2Slave for 4 s each: every shipped layout
+(params/*.toml but the loss map), with and without torque vectoring, slip control and the dynamic
+split, at 1 ms and 10 ms steps, plus AWD 2x2 and losses.toml with every feature at 2.5 ms and
+0.7 ms (partial ticks). The inputs are the bench's profile (bench/src/main.rs: the pedal waves
+between regeneration and propulsion, the steering sweeps, the rear wheels spin up in bursts).
+`compare` reports, per configuration, the outputs that differ and their largest difference, and
+exits with 1 when a configuration without losses is not bit-identical (`--rtol R`: when one
+differs by more than R relative to max(|value|, 1)); a differing losses.toml configuration is
+reported only, since reordered floating-point work in the loss paths changes its last bits.
+"""
+
+import argparse
+import math
+import shutil
+import sys
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+LAYOUTS = ["rwd.toml", "fwd.toml", "awd_1x1.toml", "awd_2x2.toml", "trimotor_1f2r.toml", "default.toml",
+           "losses.toml"]  # fmt: skip
+FEATURES = ("TV_active", "SC_active", "Dynamic_split_active")
+INPUTS = ["Driver.GasPedal", "Driver.SteeringWheelAngle", "Vehicle.vx", "Vehicle.YawRate", "PT.WFL.rotv",
+          "PT.WFR.rotv", "PT.WRL.rotv", "PT.WRR.rotv"]  # fmt: skip
+DURATION_S = 4.0
+
+
+def profile(t: float, radius: float) -> list[float]:
+    """The bench's inputs at time t (s), in the order of INPUTS."""
+    pedal = 0.5 + 0.4 * math.sin(2 * math.pi * t / 7)
+    swa = 1.2 * math.sin(2 * math.pi * t / 11)
+    vx = 20 + 12 * math.sin(2 * math.pi * t / 40)
+    yaw = vx * (swa / 15) / 2.9
+    burst = max(math.sin(2 * math.pi * t / 3), 0.0) ** 4
+    spin = 1 + 0.12 * burst * pedal
+    w = vx / radius
+    dw = 0.5 * 1.6 * yaw / radius
+    return [pedal, swa, vx, yaw, w - dw, w + dw, (w - dw) * spin, (w + dw) * spin]
+
+
+def configurations() -> list[tuple[str, tuple[str, ...], float]]:
+    out = [(lay, feat, h) for lay in LAYOUTS for feat in ((), FEATURES) for h in (1e-3, 1e-2)]
+    return out + [(lay, FEATURES, h) for lay in ("awd_2x2.toml", "losses.toml") for h in (2.5e-3, 0.7e-3)]
+
+
+def key(layout: str, features: tuple[str, ...], h: float) -> str:
+    return f"{layout}|{','.join(features)}|{h}"
+
+
+def dump(fmu: str, out: str) -> None:
+    md = read_model_description(fmu)
+    unzipped = extract(fmu)
+    try:
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        outputs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+        ovr = [v.valueReference for v in outputs]
+        ivr = [vr[n] for n in INPUTS]
+        radius = float(next(v.start for v in md.modelVariables if v.name == "VehicleParams.WheelRadius"))
+        runs = {}
+        for k, (layout, features, h) in enumerate(configurations()):
+            s = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+                          instanceName=f"identity{k}")  # fmt: skip
+            s.instantiate()
+            s.setString([vr["ParamsFile"]], [layout])
+            if features:
+                s.setBoolean([vr[f] for f in features], [True] * len(features))
+            s.setupExperiment(startTime=0.0)
+            s.enterInitializationMode()
+            s.exitInitializationMode()
+            n = round(DURATION_S / h)
+            rows = np.empty((n, len(ovr)))
+            for i in range(n):
+                t = i * h
+                s.setReal(ivr, profile(t, radius))
+                s.doStep(t, h)
+                rows[i] = s.getReal(ovr)
+            s.terminate()
+            s.freeInstance()
+            runs[key(layout, features, h)] = rows
+            print(f"\r{k + 1}/{len(configurations())} {key(layout, features, h):<60}", end="", file=sys.stderr)
+        print(file=sys.stderr)
+        np.savez_compressed(out, names=np.array([v.name for v in outputs]), **runs)
+        print(f"wrote {out}: {len(runs)} configurations, {len(ovr)} outputs each")
+    finally:
+        shutil.rmtree(unzipped, ignore_errors=True)
+
+
+def compare(a_path: str, b_path: str, rtol: float) -> int:
+    a, b = np.load(a_path), np.load(b_path)
+    names_a, names_b = list(a["names"]), list(b["names"])
+    failed, lossless = 0, 0
+    for k in a.files:
+        if k == "names":
+            continue
+        if k not in b.files:
+            print(f"{k}: missing in {b_path}")
+            failed += 1
+            continue
+        lossy = k.startswith("losses.toml")
+        lossless += not lossy
+        diffs = []
+        for j, name in enumerate(names_a):
+            if name not in names_b:
+                continue  # an output one of the two builds does not have
+            x, y = a[k][:, j], b[k][:, names_b.index(name)]
+            if x.shape != y.shape or not np.array_equal(x, y, equal_nan=True):
+                rel = np.nanmax(np.abs(x - y) / np.maximum(np.abs(x), 1.0)) if x.shape == y.shape else np.inf
+                diffs.append((float(rel), str(name)))
+        if diffs:
+            worst = max(diffs)
+            bad = not lossy and worst[0] > rtol
+            failed += bad
+            print(f"{'FAIL' if bad else 'info'} {k}: {len(diffs)} outputs differ, largest {worst[0]:.3g} relative "
+                  f"({worst[1]})")  # fmt: skip
+    print(f"{lossless - failed} of {lossless} configurations without losses within rtol {rtol:g}")
+    return 1 if failed else 0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    d = sub.add_parser("dump", help="write every output of every configuration to an .npz file")
+    d.add_argument("fmu")
+    d.add_argument("out")
+    c = sub.add_parser("compare", help="compare two dumps")
+    c.add_argument("a")
+    c.add_argument("b")
+    c.add_argument("--rtol", type=float, default=0.0, help="allowed relative difference (default 0: bit-identical)")
+    args = ap.parse_args(argv)
+    if args.cmd == "dump":
+        dump(args.fmu, args.out)
+        return 0
+    return compare(args.a, args.b, args.rtol)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
