@@ -9,7 +9,8 @@ nothing (or only the lossy layouts) before its speed is measured with `make benc
 `dump` runs 32 configurations through fmpy's FMU2Slave for 4 s each: every shipped layout
 (params/*.toml but the loss map), with and without torque vectoring, slip control and the dynamic
 split, at 1 ms and 10 ms steps, plus AWD 2x2 and losses.toml with every feature at 2.5 ms and
-0.7 ms (partial ticks). The inputs are the bench's profile (bench/src/main.rs: the pedal waves
+0.7 ms (partial ticks). The inputs are the bench's profile (bench/fmpy_bench.py's, as
+bench/src/main.rs's: the pedal waves
 between regeneration and propulsion, the steering sweeps, the rear wheels spin up in bursts).
 `compare` reports, per configuration, the outputs that differ and their largest difference, and
 exits with 1 when a configuration without losses is not bit-identical (`--rtol R`: when one
@@ -18,7 +19,6 @@ reported only, since reordered floating-point work in the loss paths changes its
 """
 
 import argparse
-import math
 import shutil
 import sys
 
@@ -26,25 +26,12 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+from fmpy_bench import INPUTS, profile
+
 LAYOUTS = ["rwd.toml", "fwd.toml", "awd_1x1.toml", "awd_2x2.toml", "trimotor_1f2r.toml", "default.toml",
            "losses.toml"]  # fmt: skip
 FEATURES = ("TV_active", "SC_active", "Dynamic_split_active")
-INPUTS = ["Driver.GasPedal", "Driver.SteeringWheelAngle", "Vehicle.vx", "Vehicle.YawRate", "PT.WFL.rotv",
-          "PT.WFR.rotv", "PT.WRL.rotv", "PT.WRR.rotv"]  # fmt: skip
 DURATION_S = 4.0
-
-
-def profile(t: float, radius: float) -> list[float]:
-    """The bench's inputs at time t (s), in the order of INPUTS."""
-    pedal = 0.5 + 0.4 * math.sin(2 * math.pi * t / 7)
-    swa = 1.2 * math.sin(2 * math.pi * t / 11)
-    vx = 20 + 12 * math.sin(2 * math.pi * t / 40)
-    yaw = vx * (swa / 15) / 2.9
-    burst = max(math.sin(2 * math.pi * t / 3), 0.0) ** 4
-    spin = 1 + 0.12 * burst * pedal
-    w = vx / radius
-    dw = 0.5 * 1.6 * yaw / radius
-    return [pedal, swa, vx, yaw, w - dw, w + dw, (w - dw) * spin, (w + dw) * spin]
 
 
 def configurations() -> list[tuple[str, tuple[str, ...], float]]:

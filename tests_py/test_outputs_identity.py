@@ -2,17 +2,10 @@
 dump of the FMU compares equal to itself, and `compare` fails on a configuration without losses
 that differs (or differs beyond --rtol) but only reports a differing losses.toml one."""
 
-import importlib.util
-import pathlib
-
 import numpy as np
 
+import outputs_identity as identity
 from fmu_helpers import FMU_PATH
-
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("outputs_identity", ROOT / "bench" / "outputs_identity.py")
-identity = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(identity)
 
 
 def _dumps(tmp_path, lossless_delta, lossy_delta):

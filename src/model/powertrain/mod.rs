@@ -441,6 +441,12 @@ impl Powertrain {
                 unit.advance(h, ws[k]);
             }
         }
+        self.integrate_power(h, p0);
+    }
+
+    /// After the units have moved over `h` seconds: the state's power and losses, and the energy
+    /// and the battery's charge from the power `p0` at the segment's start.
+    fn integrate_power(&mut self, h: f64, p0: f64) {
         // Trapezoidal: the power is bilinear in the state, the only non-exact quantity here.
         self.refresh();
         let p1 = self.power_now;
@@ -475,11 +481,7 @@ impl Powertrain {
                 n += 1;
             }
         }
-        // Trapezoidal: the power is bilinear in the state, the only non-exact quantity here.
-        self.refresh();
-        let p1 = self.power_now;
-        self.energy += 0.5 * (p0 + p1) * h;
-        self.battery.advance(h, p0, p1);
+        self.integrate_power(h, p0);
         let mut l1: f64 = self.unit_loss.iter().sum();
         if self.driveline_lossy {
             for g in &gear_end[..n] {
