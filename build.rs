@@ -755,28 +755,38 @@ fn rust_code(vars: &[Resolved], guid: &str) -> String {
         let _ = writeln!(s, "pub fn index_{lower}(vr: u32) -> Option<usize> {{");
         let _ = writeln!(s, "    {upper}_INDEX.get(vr as usize).copied()\n}}");
     }
-    // the real-time path of fmi2SetReal: per Real value reference, the input's range (finite
-    // bounds, so a non-finite value fails the test), or an empty range for anything else, which
-    // sends the call to the checked path
-    let _ = writeln!(s, "/// Per Real value reference: (lowest, highest) value a set may take without any check");
-    let _ = writeln!(s, "/// beyond `lo <= x && x <= hi`: an input's declared range; (1, 0) for other variables.");
-    let fast: Vec<String> = vars
+    // the real-time path of fmi2SetReal / fmi2GetReal: per Real value reference, the input's
+    // range (finite bounds, so a non-finite value fails the test) or an empty range for anything
+    // else, which sends the call to the checked path; where the variable lives in Vars (every
+    // Real is an f64 field or an element of an f64 array: get_real_vr below reads the same paths
+    // as f64, and `real_slots_match_the_dispatch` checks the table against it); its VARIABLES index
+    let slots: Vec<String> = vars
         .iter()
-        .filter(|r| r.v.ty == "Real")
-        .map(|r| {
+        .enumerate()
+        .filter(|(_, r)| r.v.ty == "Real")
+        .map(|(i, r)| {
             let f = |b: &Option<toml::Value>, d: f64| match b {
                 Some(toml::Value::Float(f)) => *f,
                 Some(toml::Value::Integer(i)) => *i as f64,
                 _ => d,
             };
-            if r.v.causality == "input" {
-                format!("({:?}, {:?})", f(&r.v.min, f64::MIN), f(&r.v.max, f64::MAX))
-            } else {
-                "(1.0, 0.0)".into()
-            }
+            let (lo, hi) =
+                if r.v.causality == "input" { (f(&r.v.min, f64::MIN), f(&r.v.max, f64::MAX)) } else { (1.0, 0.0) };
+            let field = match r.v.rust.strip_suffix(']').and_then(|p| p.rsplit_once('[')) {
+                Some((array, "0")) => format!("core::mem::offset_of!(Vars, {array})"),
+                Some((array, k)) => format!("core::mem::offset_of!(Vars, {array}) + {k} * F64"),
+                None => format!("core::mem::offset_of!(Vars, {})", r.v.rust),
+            };
+            format!("RealSlot {{ lo: {lo:?}, hi: {hi:?}, field: {field}, index: {i} }}")
         })
         .collect();
-    let _ = writeln!(s, "pub const REAL_INPUT_RANGE: [(f64, f64); {}] = [{}];", fast.len(), fast.join(", "));
+    let _ = writeln!(s, "const F64: usize = core::mem::size_of::<f64>();");
+    let _ = writeln!(s, "/// Per Real value reference: the real-time path's [`RealSlot`].");
+    let _ = writeln!(s, "pub const REAL_SLOT: [RealSlot; {}] = [", slots.len());
+    for slot in &slots {
+        let _ = writeln!(s, "    {slot},");
+    }
+    let _ = writeln!(s, "];");
     // get
     for ty in TYPES {
         let lower = ty.to_lowercase();

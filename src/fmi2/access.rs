@@ -9,17 +9,32 @@ use super::machine::State;
 use super::types::*;
 use crate::fmu::generated::{self as g, VARIABLES};
 use crate::fmu::loss_map;
-use crate::fmu::table::{Causality, VarInfo, VarType, Variability};
+use crate::fmu::table::{Causality, RealSlot, VarInfo, VarType, Variability};
 use crate::model::Vars;
 
 /// Whether Real value reference `vr` is an input that may take `x` without any check or
 /// warning (with none pending): `x` within the input's range (so not NaN).
 #[inline]
 fn fast_settable(vr: Fmi2ValueReference, x: f64) -> bool {
-    match g::REAL_INPUT_RANGE.get(vr as usize) {
-        Some(&(lo, hi)) => lo <= x && x <= hi,
+    match g::REAL_SLOT.get(vr as usize) {
+        Some(s) => s.lo <= x && x <= s.hi,
         None => false,
     }
+}
+
+/// The value of the Real variable of `slot` in `vars`.
+#[inline]
+fn read_real(vars: &Vars, slot: &RealSlot) -> f64 {
+    // SAFETY: `slot.field` is the `offset_of!` of an f64 field (or f64 array element) of Vars,
+    // generated from the same field paths get_real_vr reads as f64; in bounds and aligned.
+    unsafe { (vars as *const Vars).cast::<u8>().add(slot.field).cast::<f64>().read() }
+}
+
+/// Sets the Real variable of `slot` in `vars` to `x`.
+#[inline]
+fn write_real(vars: &mut Vars, slot: &RealSlot, x: f64) {
+    // SAFETY: as read_real; the pointer comes from the exclusive borrow of `vars`.
+    unsafe { (vars as *mut Vars).cast::<u8>().add(slot.field).cast::<f64>().write(x) }
 }
 
 impl Instance {
@@ -53,8 +68,8 @@ impl Instance {
         self.prepare_get("fmi2GetReal")?;
         let vars = self.model.as_ref().map_or(&self.vars, |m| &m.vars);
         for (&vr, o) in vrs.iter().zip(out.iter_mut()) {
-            match g::get_real_vr(vars, vr) {
-                Some(x) => *o = x,
+            match g::REAL_SLOT.get(vr as usize) {
+                Some(slot) => *o = read_real(vars, slot),
                 None => return Err(self.unknown_real(vr)),
             }
         }
@@ -148,8 +163,10 @@ impl Instance {
             if let Some(m) = self.model.as_mut() {
                 self.outputs_dirty = true;
                 for (vr, x) in vrs.iter().zip(vals) {
-                    self.host_set[g::REAL_INDEX[*vr as usize]] = true;
-                    g::set_real_vr(&mut m.vars, *vr, *x);
+                    if let Some(slot) = g::REAL_SLOT.get(*vr as usize) {
+                        self.host_set[slot.index] = true;
+                        write_real(&mut m.vars, slot, *x);
+                    }
                 }
                 return Ok(FMI2_OK);
             }
@@ -279,5 +296,42 @@ impl Instance {
             self.strings_c[*vr as usize] = (*s).to_owned();
         }
         Ok(FMI2_OK)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every Real value reference's slot reads and writes the field the generated dispatch
+    /// (get_real_vr / set_real_vr) does, names its variable, and has the input's range (empty for
+    /// anything that is not an input).
+    #[test]
+    fn real_slots_match_the_dispatch() {
+        let mut v = crate::fmu::start_values();
+        for (vr, slot) in g::REAL_SLOT.iter().enumerate() {
+            let vr = vr as u32;
+            let x = 1000.0 + vr as f64;
+            write_real(&mut v, slot, x);
+            assert_eq!(g::get_real_vr(&v, vr), Some(x), "vr {vr}");
+            g::set_real_vr(&mut v, vr, -x);
+            assert_eq!(read_real(&v, slot), -x, "vr {vr}");
+            let info = &VARIABLES[slot.index];
+            assert_eq!((info.vr, info.ty), (vr, VarType::Real));
+            if info.causality == Causality::Input {
+                assert_eq!(
+                    (slot.lo, slot.hi),
+                    (info.min.unwrap_or(f64::MIN), info.max.unwrap_or(f64::MAX)),
+                    "{}",
+                    info.name
+                );
+            } else {
+                assert!(slot.lo > slot.hi, "{}", info.name);
+            }
+        }
+        // every Real variable has its slot
+        let n = VARIABLES.iter().filter(|i| i.ty == VarType::Real).count();
+        assert_eq!(g::REAL_SLOT.len(), n);
+        assert_eq!(g::get_real_vr(&v, n as u32), None);
     }
 }

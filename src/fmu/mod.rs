@@ -20,9 +20,9 @@ use crate::model::Vars;
 
 /// Generated from `modelDescription/variables.toml` and `params/default.toml` by build.rs:
 /// the value-reference table ([`generated::VARIABLES`]), the get/set dispatch and the start values.
-#[allow(clippy::needless_lifetimes, clippy::single_match, clippy::unnecessary_cast)]
+#[allow(clippy::needless_lifetimes, clippy::single_match, clippy::unnecessary_cast, clippy::identity_op)]
 pub mod generated {
-    use super::table::{Causality, VarInfo, VarType, Variability};
+    use super::table::{Causality, RealSlot, VarInfo, VarType, Variability};
     use crate::model::Vars;
     include!(concat!(env!("OUT_DIR"), "/vars_generated.rs"));
 }

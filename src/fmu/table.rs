@@ -27,6 +27,20 @@ pub enum Variability {
     Tunable,
 }
 
+/// What the real-time path of fmi2SetReal / fmi2GetReal needs of a Real variable, one per value
+/// reference (generated, `REAL_SLOT`).
+#[derive(Clone, Copy, Debug)]
+pub struct RealSlot {
+    /// The range a set may take without any other check, `lo <= x && x <= hi`: an input's
+    /// declared range; empty (1, 0) for any other variable, which sends the set to the checked path.
+    pub lo: f64,
+    pub hi: f64,
+    /// Byte offset of the variable's f64 in `Vars`.
+    pub field: usize,
+    /// Its index in `VARIABLES`.
+    pub index: usize,
+}
+
 /// Metadata of one variable, as declared in modelDescription.xml.
 #[derive(Debug)]
 pub struct VarInfo {

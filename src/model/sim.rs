@@ -276,7 +276,9 @@ impl Model {
     /// Time of grid tick `n`, s: t0 + n·Ts_control.
     #[inline]
     fn grid_time(&self, n: u64) -> f64 {
-        self.t0 + n as f64 * self.vars.params.ts_control
+        // through i64: the same value for any tick count below 2^63, in one conversion
+        // instruction instead of the unsigned conversion's sequence
+        self.t0 + n as i64 as f64 * self.vars.params.ts_control
     }
 
     /// Advances from `t` (must be the FMU's time) by `h`. No allocation.
