@@ -6,16 +6,18 @@ nothing (or only the lossy layouts) before its speed is measured with `make benc
     python bench/outputs_identity.py dump target/fmu/EvPropulsion.fmu after.npz
     python bench/outputs_identity.py compare before.npz after.npz
 
-`dump` runs 32 configurations through fmpy's FMU2Slave for 4 s each: every shipped layout
+`dump` runs 34 configurations through fmpy's FMU2Slave for 4 s each: every shipped layout
 (params/*.toml but the loss map), with and without torque vectoring, slip control and the dynamic
 split, at 1 ms and 10 ms steps, plus AWD 2x2 and losses.toml with every feature at 2.5 ms and
-0.7 ms (partial ticks). The inputs are the bench's profile (bench/fmpy_bench.py's, as
+0.7 ms (partial ticks) and at 1 ms with the yaw rate unconnected (the inputs of
+`make bench-reference`). The inputs are the bench's profile (bench/fmpy_bench.py's, as
 bench/src/main.rs's: the pedal waves
 between regeneration and propulsion, the steering sweeps, the rear wheels spin up in bursts).
 `compare` reports, per configuration, the outputs that differ and their largest difference, and
-exits with 1 when a configuration without losses is not bit-identical (`--rtol R`: when one
-differs by more than R relative to max(|value|, 1)); a differing losses.toml configuration is
-reported only, since reordered floating-point work in the loss paths changes its last bits.
+exits with 1 when a configuration without losses is not bit-identical, signed zeros and NaN
+payloads included (`--rtol R`: when one differs by more than R relative to max(|value|, 1)); a
+differing losses.toml configuration is reported only, since reordered floating-point work in the
+loss paths changes its last bits.
 """
 
 import argparse
@@ -34,13 +36,20 @@ FEATURES = ("TV_active", "SC_active", "Dynamic_split_active")
 DURATION_S = 4.0
 
 
-def configurations() -> list[tuple[str, tuple[str, ...], float]]:
-    out = [(lay, feat, h) for lay in LAYOUTS for feat in ((), FEATURES) for h in (1e-3, 1e-2)]
-    return out + [(lay, FEATURES, h) for lay in ("awd_2x2.toml", "losses.toml") for h in (2.5e-3, 0.7e-3)]
+def configurations() -> list[tuple[str, tuple[str, ...], float, bool]]:
+    """(layout, features on, step size, yaw rate unconnected)."""
+    out = [(lay, feat, h, False) for lay in LAYOUTS for feat in ((), FEATURES) for h in (1e-3, 1e-2)]
+    out += [(lay, FEATURES, h, False) for lay in ("awd_2x2.toml", "losses.toml") for h in (2.5e-3, 0.7e-3)]
+    return out + [(lay, FEATURES, 1e-3, True) for lay in ("awd_2x2.toml", "losses.toml")]
 
 
-def key(layout: str, features: tuple[str, ...], h: float) -> str:
-    return f"{layout}|{','.join(features)}|{h}"
+def key(layout: str, features: tuple[str, ...], h: float, no_yaw: bool = False) -> str:
+    return f"{layout}|{','.join(features)}|{h}" + ("|no yaw rate" if no_yaw else "")
+
+
+def same_bits(x: np.ndarray, y: np.ndarray) -> bool:
+    """Bit for bit: a signed zero or a NaN's payload counts, as it would for the host."""
+    return x.shape == y.shape and bool(np.all(x.view(np.uint64) == y.view(np.uint64)))
 
 
 def dump(fmu: str, out: str) -> None:
@@ -50,10 +59,13 @@ def dump(fmu: str, out: str) -> None:
         vr = {v.name: v.valueReference for v in md.modelVariables}
         outputs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
         ovr = [v.valueReference for v in outputs]
+        # the reference loop's inputs leave the yaw rate unconnected (at its start value, 0)
+        yaw = INPUTS.index("Vehicle.YawRate")
         ivr = [vr[n] for n in INPUTS]
+        ivr_no_yaw = ivr[:yaw] + ivr[yaw + 1:]
         radius = float(next(v.start for v in md.modelVariables if v.name == "VehicleParams.WheelRadius"))
         runs = {}
-        for k, (layout, features, h) in enumerate(configurations()):
+        for k, (layout, features, h, no_yaw) in enumerate(configurations()):
             s = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
                           instanceName=f"identity{k}")  # fmt: skip
             s.instantiate()
@@ -67,13 +79,18 @@ def dump(fmu: str, out: str) -> None:
             rows = np.empty((n, len(ovr)))
             for i in range(n):
                 t = i * h
-                s.setReal(ivr, profile(t, radius))
+                u = profile(t, radius)
+                if no_yaw:
+                    s.setReal(ivr_no_yaw, u[:yaw] + u[yaw + 1:])
+                else:
+                    s.setReal(ivr, u)
                 s.doStep(t, h)
                 rows[i] = s.getReal(ovr)
             s.terminate()
             s.freeInstance()
-            runs[key(layout, features, h)] = rows
-            print(f"\r{k + 1}/{len(configurations())} {key(layout, features, h):<60}", end="", file=sys.stderr)
+            name = key(layout, features, h, no_yaw)
+            runs[name] = rows
+            print(f"\r{k + 1}/{len(configurations())} {name:<60}", end="", file=sys.stderr)
         print(file=sys.stderr)
         np.savez_compressed(out, names=np.array([v.name for v in outputs]), **runs)
         print(f"wrote {out}: {len(runs)} configurations, {len(ovr)} outputs each")
@@ -99,12 +116,14 @@ def compare(a_path: str, b_path: str, rtol: float) -> int:
             if name not in names_b:
                 continue  # an output one of the two builds does not have
             x, y = a[k][:, j], b[k][:, names_b.index(name)]
-            if x.shape != y.shape or not np.array_equal(x, y, equal_nan=True):
-                rel = np.nanmax(np.abs(x - y) / np.maximum(np.abs(x), 1.0)) if x.shape == y.shape else np.inf
-                diffs.append((float(rel), str(name)))
+            if not same_bits(x, y):
+                with np.errstate(invalid="ignore"):
+                    rel = np.nanmax(np.abs(x - y) / np.maximum(np.abs(x), 1.0)) if x.shape == y.shape else np.inf
+                diffs.append((float(np.nan_to_num(rel, nan=np.inf)), str(name)))
         if diffs:
             worst = max(diffs)
-            bad = not lossy and worst[0] > rtol
+            # rtol 0: bit-identical, a signed zero's or a NaN's difference included
+            bad = not lossy and (worst[0] > rtol or rtol == 0.0)
             failed += bad
             print(f"{'FAIL' if bad else 'info'} {k}: {len(diffs)} outputs differ, largest {worst[0]:.3g} relative "
                   f"({worst[1]})")  # fmt: skip

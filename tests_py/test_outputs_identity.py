@@ -30,9 +30,18 @@ def test_compare_fails_only_on_a_lossless_difference(tmp_path, capsys):
     assert identity.compare(a, b, 1e-11) == 0
 
 
+def test_compare_sees_a_signed_zero(tmp_path):
+    a, b = _dumps(tmp_path, 0.0, 0.0)
+    d = dict(np.load(b))
+    d["awd_2x2.toml||0.001"] = np.array([[1.0, 2.0], [3.0, 0.0]])
+    np.savez(a, **{**d, "awd_2x2.toml||0.001": np.array([[1.0, 2.0], [3.0, -0.0]])})
+    np.savez(b, **d)
+    assert identity.compare(a, b, 0.0) == 1
+
+
 def test_a_dump_of_the_fmu_equals_itself(tmp_path):
     out = tmp_path / "d.npz"
     identity.dump(str(FMU_PATH), str(out))
     d = np.load(out)
-    assert len([k for k in d.files if k != "names"]) == 32
+    assert len([k for k in d.files if k != "names"]) == 34
     assert identity.compare(str(out), str(out), 0.0) == 0
