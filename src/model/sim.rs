@@ -145,9 +145,8 @@ impl Model {
         let (p_discharge, p_charge) = self.powertrain.battery.power_limits(&p.battery, inp.p_discharge, inp.p_charge);
         // main control unit
         let accel = self.maps.lookup(self.mode, inp.gas_pedal, inp.vx * 3.6);
-        let own = self.powertrain.own_limits(p, &inp.derate);
-        let (front_prop, front_regen) = self.powertrain.axle_availability_from(&own, 0);
-        let (rear_prop, rear_regen) = self.powertrain.axle_availability_from(&own, 1);
+        let (own, [(front_prop, front_regen), (rear_prop, rear_regen)]) =
+            self.powertrain.limits_and_availability(p, &inp.derate);
         // the battery's limits as powers at the wheels (the limits themselves when lossless);
         // they matter only up to the powertrain's own availability at the wheel speed
         let w_driven = driven_wheel_speed_radps(inp.wheel_speed, n_motor);

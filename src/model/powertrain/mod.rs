@@ -32,6 +32,9 @@ const SLOT_DUAL: [[usize; 2]; 2] = [[2, 3], [4, 5]];
 /// Per drive unit (front units, then rear): (motoring, generating) torque limit at the rotor, N m.
 pub type OwnLimits = [(f64, f64); MAX_UNITS];
 
+/// Per axle (front, rear): [`Powertrain::axle_availability`], N m at the wheels.
+pub type AxleAvailability = [(f64, f64); 2];
+
 /// The drive units of both axles and the battery energy counter.
 #[derive(Clone, Debug)]
 pub struct Powertrain {
@@ -71,6 +74,13 @@ fn slot(axle: &Axle, a: usize, k: usize) -> usize {
 fn derated(m: &MotorParams, d: f64) -> MotorParams {
     let d = d.clamp(0.0, 1.0);
     MotorParams { t_max: m.t_max * d, p_max: m.p_max * d, ..m.clone() }
+}
+
+/// The own (motoring, generating) torque limits of unit `u` with motor `m`, derated by `d`.
+#[inline(always)]
+fn own_limit(m: &MotorParams, d: f64, u: &DriveUnit) -> (f64, f64) {
+    let m = &derated(m, d);
+    motor::limits(m, u.speed(), m.p_max, m.p_max)
 }
 
 /// The mechanical powers (motoring, generating magnitudes, W) that keep a motor with loss map
@@ -115,6 +125,38 @@ fn axle_params(p: &Params, axle: usize) -> &AxleParams {
         &p.front
     } else {
         &p.rear
+    }
+}
+
+/// A tick's requests, unit by unit (front units, then rear).
+#[derive(Default)]
+struct Requests {
+    /// units so far
+    n: usize,
+    /// per unit: the request at the rotor, and as the motor's own limits let it through
+    t_rotor: [f64; MAX_UNITS],
+    t_req: [f64; MAX_UNITS],
+    /// Requested power per unit: what the motor would deliver of its request on its own limits,
+    /// so a share of the battery limit that a motor could not use is not lost.
+    p_req: [f64; MAX_UNITS],
+}
+
+impl Requests {
+    /// Adds the next unit, `unit`, with its wheel-side request `t_out`, commands it the request
+    /// on its own limits (`own`, all units; what stands unless the battery limits it) and returns
+    /// its requested power.
+    #[inline(always)]
+    fn command(&mut self, unit: &mut DriveUnit, t_out: f64, own: &OwnLimits, gear_lossy: bool) -> f64 {
+        let (n, w) = (self.n, unit.speed());
+        // the rotor torque that gives the wheel-side request through the transmission's losses;
+        // lossless t_out/i as t_out·(1/i) (eq. 5)
+        let t_r = if gear_lossy { unit.dl.rotor_torque_for(t_out, w) } else { t_out * unit.dl.inv_ratio() };
+        let t = motor::apply(t_r, w, own[n]);
+        let pw = t * w;
+        unit.cmd = t;
+        (self.t_rotor[n], self.t_req[n], self.p_req[n]) = (t_r, t, pw);
+        self.n = n + 1;
+        pw
     }
 }
 
@@ -286,54 +328,52 @@ impl Powertrain {
     /// unit order (front units, then rear): what both the availability and the control of a
     /// tick use, computed once.
     pub fn own_limits(&self, p: &Params, derate: &[f64; 6]) -> OwnLimits {
+        self.limits_and_availability(p, derate).0
+    }
+
+    /// [`Powertrain::own_limits`] and both axles' [`Powertrain::axle_availability`] from them, in
+    /// one pass over the units (each axle's units by its variant, so their number is known).
+    pub fn limits_and_availability(&self, p: &Params, derate: &[f64; 6]) -> (OwnLimits, AxleAvailability) {
         let mut own = [(0.0, 0.0); MAX_UNITS];
+        let mut avail = [(0.0, 0.0); 2];
         let mut n = 0;
         for (a, axle) in self.axles.iter().enumerate() {
-            for (k, unit) in axle.units().iter().enumerate() {
-                let m = &derated(&axle_params(p, a).motor, derate[slot(axle, a, k)]);
-                own[n] = motor::limits(m, unit.speed(), m.p_max, m.p_max);
-                n += 1;
+            let m = &axle_params(p, a).motor;
+            match axle {
+                Axle::Unpowered => {}
+                Axle::Single(u) => {
+                    let lim = own_limit(m, derate[SLOT_SINGLE[a]], u);
+                    own[n] = lim;
+                    avail[a] = self.unit_availability(u, lim);
+                    n += 1;
+                }
+                Axle::Dual([l, r]) => {
+                    let (lim_l, lim_r) =
+                        (own_limit(m, derate[SLOT_DUAL[a][0]], l), own_limit(m, derate[SLOT_DUAL[a][1]], r));
+                    own[n] = lim_l;
+                    own[n + 1] = lim_r;
+                    let (l, r) = (self.unit_availability(l, lim_l), self.unit_availability(r, lim_r));
+                    avail[a] = (2.0 * l.0.min(r.0), 2.0 * l.1.max(r.1));
+                    n += 2;
+                }
             }
         }
-        own
+        (own, avail)
     }
 
-    /// [`Powertrain::axle_availability`] from limits of [`Powertrain::own_limits`].
-    pub fn axle_availability_from(&self, own: &OwnLimits, axle: usize) -> (f64, f64) {
-        let first = if axle == 0 { 0 } else { self.axles[0].n_motor() };
-        let a = &self.axles[axle];
-        let unit = |k: usize| {
-            let u = &a.units()[k];
-            let (dl, w, (motoring, generating)) = (&u.dl, u.speed(), own[first + k]);
-            // what motor::apply gives for an unbounded request either way: forward torque is
-            // motoring when the rotor turns forward (or stands), backward torque when it turns
-            // backward; at the wheel after the transmission's losses
-            let forward = if w >= 0.0 { motoring } else { generating };
-            let backward = if w <= 0.0 { motoring } else { generating };
-            if self.driveline_lossy {
-                wheel_torques_through(dl, forward, backward, w)
-            } else {
-                (forward * dl.ratio, -backward * dl.ratio)
-            }
-        };
-        match a {
-            Axle::Unpowered => (0.0, 0.0),
-            Axle::Single(_) => unit(0),
-            Axle::Dual(_) => {
-                let (l, r) = (unit(0), unit(1));
-                (2.0 * l.0.min(r.0), 2.0 * l.1.max(r.1))
-            }
-        }
-    }
-
-    /// The rotor torque that gives the wheel-side request `t_out` of `unit`, through its
-    /// transmission's losses.
-    fn rotor_torque_for(&self, unit: &DriveUnit, t_out: f64) -> f64 {
+    /// The torque (forward ≥ 0, backward ≤ 0) unit `u` can deliver at its wheel side on its own
+    /// limits `lim` = (motoring, generating): what motor::apply gives for an unbounded request
+    /// either way (forward torque is motoring when the rotor turns forward or stands, backward
+    /// torque when it turns backward), after the transmission's losses.
+    #[inline(always)]
+    fn unit_availability(&self, u: &DriveUnit, (motoring, generating): (f64, f64)) -> (f64, f64) {
+        let (dl, w) = (&u.dl, u.speed());
+        let forward = if w >= 0.0 { motoring } else { generating };
+        let backward = if w <= 0.0 { motoring } else { generating };
         if self.driveline_lossy {
-            unit.dl.rotor_torque_for(t_out, unit.speed())
+            wheel_torques_through(dl, forward, backward, w)
         } else {
-            // t_out/i as t_out·(1/i) (eq. 5)
-            t_out * unit.dl.inv_ratio()
+            (forward * dl.ratio, -backward * dl.ratio)
         }
     }
 
@@ -347,83 +387,110 @@ impl Powertrain {
         p_discharge: f64,
         p_charge: f64,
     ) {
-        // Requested power per unit: what the motor would deliver of its request on its own
-        // limits, so a share of the battery limit that a motor could not use is not lost.
-        let mut p_req = [0.0; MAX_UNITS];
-        // per unit: the request at the rotor, and as the motor's own limits let it through
-        let mut t_rotor = [0.0; MAX_UNITS];
-        let mut t_req = [0.0; MAX_UNITS];
-        let mut n = 0;
-        for (a, axle) in self.axles.iter().enumerate() {
-            for (k, unit) in axle.units().iter().enumerate() {
-                t_rotor[n] = self.rotor_torque_for(unit, axle.unit_request(k, pair(req, a)));
-                t_req[n] = motor::apply(t_rotor[n], unit.speed(), own[n]);
-                p_req[n] = t_req[n] * unit.speed();
-                n += 1;
+        let mut r = Requests::default();
+        // the motoring and the generating sums of the requested powers, in unit order
+        // ([`power_limit::sums`])
+        let (mut pos, mut neg) = (0.0, 0.0);
+        let mut add = |p: f64| {
+            if p > 0.0 {
+                pos += p;
+            } else if p < 0.0 {
+                neg += p;
+            }
+        };
+        let gear_lossy = self.driveline_lossy;
+        for (a, axle) in self.axles.iter_mut().enumerate() {
+            let req = pair(req, a);
+            match axle {
+                Axle::Unpowered => {}
+                Axle::Single(u) => add(r.command(u, req[0] + req[1], own, gear_lossy)),
+                Axle::Dual([left, right]) => {
+                    add(r.command(left, req[0], own, gear_lossy));
+                    add(r.command(right, req[1], own, gear_lossy));
+                }
             }
         }
         let threshold = p.power_limit.threshold;
         if self.lossy {
-            // the battery's side: with the motor's and inverter's loss. The losses (≥ 0) can
-            // only raise the motoring sum, by at most each map's largest loss, and only lower the
-            // generating one: when the battery could not limit even so, they change nothing.
-            let (pos, neg) = power_limit::sums(&p_req[..n]);
-            let neg = -neg;
-            let most: f64 =
-                (0..2).map(|a| self.losses[a].0.max_loss_w(&self.losses[a].1) * self.axles[a].n_motor() as f64).sum();
-            if power_limit::could_limit(pos + most, neg, p_discharge, p_charge, threshold) {
-                let mut u = 0;
-                for (axle, (map, scale)) in self.axles.iter().zip(&self.losses) {
-                    for unit in axle.units() {
-                        p_req[u] += map.loss_w(scale, t_req[u], unit.speed());
-                        u += 1;
-                    }
-                }
+            (pos, neg) =
+                self.with_motor_losses(&mut r.p_req, &r.t_req, r.n, (pos, neg), p_discharge, p_charge, threshold);
+        }
+        if power_limit::could_limit(pos, -neg, p_discharge, p_charge, threshold) {
+            self.share_battery(p, derate, (&r.p_req, &r.t_rotor), r.n, (pos, neg), p_discharge, p_charge, threshold);
+        }
+    }
+
+    /// The battery's side of the requested powers `p_req` (their sums `sums`) with the motor's
+    /// and inverter's loss at the torques `t_req`, and its sums. The losses (≥ 0) can only raise
+    /// the motoring sum, by at most each map's largest loss, and only lower the generating one:
+    /// when the battery could not limit even so, they change nothing.
+    // out of line: the report's lossless model never takes it
+    #[inline(never)]
+    #[allow(clippy::too_many_arguments)]
+    fn with_motor_losses(
+        &self,
+        p_req: &mut [f64; MAX_UNITS],
+        t_req: &[f64; MAX_UNITS],
+        n: usize,
+        (pos, neg): (f64, f64),
+        p_discharge: f64,
+        p_charge: f64,
+        threshold: f64,
+    ) -> (f64, f64) {
+        let most: f64 =
+            (0..2).map(|a| self.losses[a].0.max_loss_w(&self.losses[a].1) * self.axles[a].n_motor() as f64).sum();
+        if !power_limit::could_limit(pos + most, -neg, p_discharge, p_charge, threshold) {
+            return (pos, neg);
+        }
+        let mut u = 0;
+        for (axle, (map, scale)) in self.axles.iter().zip(&self.losses) {
+            for unit in axle.units() {
+                p_req[u] += map.loss_w(scale, t_req[u], unit.speed());
+                u += 1;
             }
         }
-        let (pos, neg) = power_limit::sums(&p_req[..n]);
-        if !power_limit::could_limit(pos, -neg, p_discharge, p_charge, threshold) {
-            // the battery limits nothing (what `arbitrate` would find): each motor on its own
-            // limits
-            let mut u = 0;
-            for axle in self.axles.iter_mut() {
-                for unit in axle.units_mut() {
-                    unit.cmd = t_req[u];
-                    u += 1;
-                }
-            }
-            return;
-        }
-        let lim = power_limit::arbitrate(&p_req, n, p_discharge, p_charge, threshold);
+        power_limit::sums(&p_req[..n])
+    }
+
+    /// The motor commands where the battery may limit: its shares of the requested powers
+    /// `p_req` (their sums `sums`; report 3.4.3), each motor's command from its rotor-side
+    /// request `t_rotor` within its share, where the share is below the motor's own power. A
+    /// motor whose share does not bind keeps its command on its own limits.
+    #[allow(clippy::too_many_arguments)]
+    fn share_battery(
+        &mut self,
+        p: &Params,
+        derate: &[f64; 6],
+        (p_req, t_rotor): (&[f64; MAX_UNITS], &[f64; MAX_UNITS]),
+        n: usize,
+        sums: (f64, f64),
+        p_discharge: f64,
+        p_charge: f64,
+        threshold: f64,
+    ) {
+        let lim = power_limit::arbitrate_with_sums(p_req, n, sums, p_discharge, p_charge, threshold);
         let mut u = 0;
         for (a, axle) in self.axles.iter_mut().enumerate() {
             let ap = axle_params(p, a);
             let slots = [slot(axle, a, 0), slot(axle, a, 1)];
             let (map, scale) = &self.losses[a];
             for (k, unit) in axle.units_mut().iter_mut().enumerate() {
+                let (lm, lg) = (lim.motoring[u], lim.generating[u]);
+                u += 1;
                 // unlimited shares (the battery does not bind): the torque on the own limits
-                if lim.motoring[u] == f64::INFINITY && lim.generating[u] == f64::INFINITY {
-                    unit.cmd = t_req[u];
-                    u += 1;
+                if lm == f64::INFINITY && lg == f64::INFINITY {
                     continue;
                 }
                 let m = &derated(&ap.motor, derate[slots[k]]);
                 let w = unit.speed();
                 // a share that covers the motor's own power with any loss changes nothing
-                let covered =
-                    |map: &LossMap| lim.motoring[u] >= m.p_max + map.max_loss_w(scale) && lim.generating[u] >= m.p_max;
-                let (pm, pg) = if map.is_empty() || covered(map) {
-                    (lim.motoring[u], lim.generating[u])
-                } else {
-                    mechanical_shares(map, scale, w, lim.motoring[u], lim.generating[u])
-                };
+                let covered = |map: &LossMap| lm >= m.p_max + map.max_loss_w(scale) && lg >= m.p_max;
+                let (pm, pg) =
+                    if map.is_empty() || covered(map) { (lm, lg) } else { mechanical_shares(map, scale, w, lm, lg) };
                 // the battery's share only matters when it is below the motor's own power
-                unit.cmd = if pm < m.p_max || pg < m.p_max {
-                    motor::command(m, t_rotor[u], w, m.p_max.min(pm), m.p_max.min(pg))
-                } else {
-                    t_req[u]
-                };
-                u += 1;
+                if pm < m.p_max || pg < m.p_max {
+                    unit.cmd = motor::command(m, t_rotor[u - 1], w, m.p_max.min(pm), m.p_max.min(pg));
+                }
             }
         }
     }
@@ -499,7 +566,7 @@ impl Powertrain {
     /// symmetric (moving torque across would make a yaw moment nobody asked for), so that is what
     /// it can deliver.
     pub fn axle_availability(&self, p: &Params, axle: usize, derate: &[f64; 6]) -> (f64, f64) {
-        self.axle_availability_from(&self.own_limits(p, derate), axle)
+        self.limits_and_availability(p, derate).1[axle]
     }
 
     /// Electrical power of all motors at the present state, W: T_EM · ω_m plus each motor's and

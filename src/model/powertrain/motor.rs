@@ -40,7 +40,20 @@ pub fn command(p: &MotorParams, t_req: f64, w: f64, p_motoring: f64, p_generatin
     } else {
         power_limited(p, wa, p_generating)
     };
-    t_req.clamp(-lim, lim)
+    clamp(t_req, lim)
+}
+
+/// `t.clamp(-lim, lim)` for the limits here, never NaN nor negative (so without clamp's check
+/// of its bounds).
+#[inline(always)]
+fn clamp(mut t: f64, lim: f64) -> f64 {
+    if t < -lim {
+        t = -lim;
+    }
+    if t > lim {
+        t = lim;
+    }
+    t
 }
 
 /// `T_max_EM`, or less where |T·ω| would pass `p_lim` at |ω| = `wa` (without dividing by a
@@ -75,7 +88,7 @@ pub fn apply(t_req: f64, w: f64, lims: (f64, f64)) -> f64 {
         return 0.0;
     }
     let lim = if t_req * w >= 0.0 { lims.0 } else { lims.1 };
-    t_req.clamp(-lim, lim)
+    clamp(t_req, lim)
 }
 
 /// 1 below (1 − SPEED_FADE)·w_max, falling linearly to 0 at w_max and beyond.

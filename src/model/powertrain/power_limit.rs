@@ -29,8 +29,19 @@ pub struct UnitLimits {
 /// `p_req[u]`: requested power of unit u (W, + motoring, − generating); `n` units in use;
 /// `p_discharge` > 0 and `p_charge` < 0 the battery limits.
 pub fn arbitrate(p_req: &[f64; MAX_UNITS], n: usize, p_discharge: f64, p_charge: f64, threshold: f64) -> UnitLimits {
+    arbitrate_with_sums(p_req, n, sums(&p_req[..n]), p_discharge, p_charge, threshold)
+}
+
+/// [`arbitrate`] with the requests' [`sums`] given.
+pub fn arbitrate_with_sums(
+    p_req: &[f64; MAX_UNITS],
+    n: usize,
+    (pos, neg): (f64, f64),
+    p_discharge: f64,
+    p_charge: f64,
+    threshold: f64,
+) -> UnitLimits {
     let mut out = UnitLimits { motoring: [f64::INFINITY; MAX_UNITS], generating: [f64::INFINITY; MAX_UNITS] };
-    let (pos, neg) = sums(&p_req[..n]);
     let dis = p_discharge.max(0.0);
     let chg = (-p_charge).max(0.0);
     let share_pos = pos > threshold * dis;
