@@ -145,7 +145,7 @@ impl Model {
         let (p_discharge, p_charge) = self.powertrain.battery.power_limits(&p.battery, inp.p_discharge, inp.p_charge);
         // main control unit
         let accel = self.maps.lookup(self.mode, inp.gas_pedal, inp.vx * 3.6);
-        let (own, [(front_prop, front_regen), (rear_prop, rear_regen)]) =
+        let [(front_prop, front_regen), (rear_prop, rear_regen)] =
             self.powertrain.limits_and_availability(p, &inp.derate);
         // the battery's limits as powers at the wheels (the limits themselves when lossless);
         // they matter only up to the powertrain's own availability at the wheel speed
@@ -269,7 +269,7 @@ impl Model {
         out.slip_report = sc.slip_report;
         let arbitrated = self.arbitration.step_active(&distributed, &sc.torque_nm, &sc.active, ts, &p.arbitration);
         out.wheel_request = if inp.external_request { inp.torque_request } else { arbitrated };
-        self.powertrain.control_with(p, &own, &out.wheel_request, &inp.derate, p_discharge, p_charge);
+        self.powertrain.control_with(p, &out.wheel_request, &inp.derate, p_discharge, p_charge);
     }
 
     /// Time of grid tick `n`, s: t0 + n·Ts_control.

@@ -137,7 +137,11 @@ impl Physics {
                 gamma[c][r] = e[(r, NX + c)];
             }
         }
-        Discrete { h, phi, gamma }
+        // the torque lag's row and its integral's depend on the torque and the command alone (A's
+        // rows 0 and 4 and B's have nothing else): their other entries are 0, unless a rounding in
+        // the matrix exponential left a tiny one (then every entry counts)
+        let lag_only = [0, 4].iter().all(|&r| phi[1][r] == 0.0 && phi[2][r] == 0.0 && gamma[1][r] == 0.0);
+        Discrete { h, phi, gamma, lag_only }
     }
 
     /// Shaft torque for state `x` and wheel speed `w_w`.
@@ -208,6 +212,9 @@ pub struct Discrete {
     pub h: f64,
     phi: [[f64; NX]; NC],
     gamma: [[f64; NX]; NU],
+    /// whether rows 0 and 4 have no entries but those of the torque and the command (Φ[r][1],
+    /// Φ[r][2] and Γ[r][1] exactly 0)
+    lag_only: bool,
 }
 
 impl Discrete {
@@ -222,6 +229,32 @@ impl Discrete {
     /// [`Discrete::apply`] in place: `x` becomes x⁺.
     #[inline]
     pub fn apply_to(&self, x: &mut State, t_cmd: f64, w_w: f64) {
+        if !self.lag_only {
+            return self.apply_full_to(x, t_cmd, w_w);
+        }
+        let [p0, p1, p2] = &self.phi;
+        let [g0, g1, _] = &self.gamma;
+        let old = *x;
+        // Rows 0 and 4 without the terms of their zero entries: with the state and the wheel speed
+        // finite, each is a ±0, and adding a ±0 leaves a sum as it is but for the sign of a zero
+        // sum. Row 0 still ends with + 0.0 (a zero is +0 either way); the impulse row 4 adds its
+        // own old value, never −0 (it starts at +0 and a sum is −0 only of two −0).
+        x[0] = p0[0] * old[0] + g0[0] * t_cmd + 0.0;
+        for r in 1..NX - 1 {
+            x[r] = p0[r] * old[0]
+                + p1[r] * old[1]
+                + p2[r] * old[2]
+                + g0[r] * t_cmd
+                + g1[r] * w_w
+                + if r >= NC { old[r] } else { 0.0 };
+        }
+        x[4] = p0[4] * old[0] + g0[4] * t_cmd + old[4];
+    }
+
+    /// [`Discrete::apply_to`] with every entry.
+    #[cold]
+    #[inline(never)]
+    fn apply_full_to(&self, x: &mut State, t_cmd: f64, w_w: f64) {
         let [p0, p1, p2] = &self.phi;
         let [g0, g1, _] = &self.gamma;
         let old = *x;
@@ -251,6 +284,15 @@ impl Discrete {
             x[r] += self.gamma[2][r] * t_d;
         }
     }
+}
+
+/// Which of a unit's two discretizations a segment uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Segment {
+    /// a whole control tick
+    Tick,
+    /// the other segment length last used
+    Other,
 }
 
 /// A drive unit with its state, its held torque command and cached discretizations.
@@ -308,6 +350,17 @@ impl DriveUnit {
         }
     }
 
+    /// [`DriveUnit::advance`] through the report's lossless transmission over a segment whose
+    /// discretization is at hand: the tick's, or the other one for the segment's length.
+    #[inline(always)]
+    pub fn advance_lossless(&mut self, seg: Segment, w_w: f64) {
+        let d = match seg {
+            Segment::Tick => &self.tick[0],
+            Segment::Other => &self.other[0],
+        };
+        d.apply_to(&mut self.x, self.cmd, w_w);
+    }
+
     /// Advances `h` seconds with the held command against wheel speed `w_w`. No allocation.
     pub fn advance(&mut self, h: f64, w_w: f64) {
         if self.dl.lossless() {
@@ -344,7 +397,7 @@ impl DriveUnit {
     // out of line: most segments are whole ticks or repeat the last other length
     #[cold]
     #[inline(never)]
-    fn rediscretize_other(&mut self, h: f64) {
+    pub fn rediscretize_other(&mut self, h: f64) {
         self.other = Self::both(&self.physics, h);
     }
 
@@ -487,6 +540,29 @@ mod tests {
             assert!(inst.abs() < 1e-9);
         }
         assert!(max_err < 1e-9, "momentum balance off by {max_err:e}");
+    }
+
+    #[test]
+    fn the_torque_rows_without_their_zero_entries_give_the_full_product_bit_for_bit() {
+        let mut back = moving_state();
+        (back[0], back[1], back[2], back[3]) = (-120.0, -40.0, -0.002, 3.5);
+        // the last: a rounding can leave an entry a tiny non-zero; then every entry counts
+        for (p, sparse) in [
+            (unit(), true),
+            (Physics { k: 16000.0, b: 100.0, ..unit() }, true),
+            (Physics { j: 1e-6, tc: 1e-5, ..unit() }, false),
+        ] {
+            for h in [1e-5, 1e-4, 1e-3, 2.5e-3, 0.1, 1.0] {
+                let d = p.discretize(h);
+                assert!(d.lag_only || !sparse, "h {h}");
+                for (x, t, w) in [(moving_state(), 220.0, 31.0), (State::zeros(), 0.0, 0.0), (back, -0.0, -5.0)] {
+                    let (mut lag_only, mut full) = (x, x);
+                    d.apply_to(&mut lag_only, t, w);
+                    d.apply_full_to(&mut full, t, w);
+                    assert_eq!(lag_only.map(f64::to_bits), full.map(f64::to_bits), "h {h}");
+                }
+            }
+        }
     }
 
     /// A unit in motion: torque 50 N m, rotor 300 rad/s, shaft twisted 5 mrad.

@@ -16,7 +16,7 @@ pub mod transmission;
 
 use axle::Axle;
 use battery::Battery;
-use drive_unit::DriveUnit;
+use drive_unit::{DriveUnit, Segment};
 use loss_map::{LossMap, LossScale};
 use motor::MotorParams;
 use power_limit::MAX_UNITS;
@@ -60,6 +60,11 @@ pub struct Powertrain {
     /// the wheel speeds of the last segment's end and [`Powertrain::total_loss`] there: reused
     /// while the state and the speeds are the same (None after a restore or a new motor size)
     loss_at: Option<([f64; 4], f64)>,
+    /// the segment lengths (s) of every unit's two discretizations: a whole tick's and the other
+    /// one last used (what [`DriveUnit::advance`] keeps per unit)
+    seg_h: [f64; 2],
+    /// the tick's [`Powertrain::own_limits`], from [`Powertrain::limits_and_availability`]
+    own: OwnLimits,
 }
 
 /// Output slot (positions F R FL FR RL RR) of unit `k` of axle `a`.
@@ -81,6 +86,81 @@ fn derated(m: &MotorParams, d: f64) -> MotorParams {
 fn own_limit(m: &MotorParams, d: f64, u: &DriveUnit) -> (f64, f64) {
     let m = &derated(m, d);
     motor::limits(m, u.speed(), m.p_max, m.p_max)
+}
+
+/// [`Powertrain::own_limits`] of `axles` (`gear_lossy`: whether a transmission loses power) into
+/// `own` and both axles' availability from them, in one pass over the units (each axle's units by
+/// its variant, so their number is known).
+#[inline(always)]
+fn limits_into(
+    axles: &[Axle; 2],
+    gear_lossy: bool,
+    p: &Params,
+    derate: &[f64; 6],
+    own: &mut OwnLimits,
+) -> AxleAvailability {
+    let front = axle_limits(
+        &axles[0],
+        &p.front.motor,
+        [SLOT_SINGLE[0], SLOT_DUAL[0][0], SLOT_DUAL[0][1]],
+        derate,
+        gear_lossy,
+        own,
+    );
+    let rest = &mut own[axles[0].n_motor()..];
+    let rear = axle_limits(
+        &axles[1],
+        &p.rear.motor,
+        [SLOT_SINGLE[1], SLOT_DUAL[1][0], SLOT_DUAL[1][1]],
+        derate,
+        gear_lossy,
+        rest,
+    );
+    [front, rear]
+}
+
+/// The own limits of the units of `axle` with motor `m` into `own` (from its first unit on), the
+/// derating at `slots` (positions of a single motor, the left and the right one) of `derate`, and
+/// the axle's [`Powertrain::axle_availability`] from them.
+#[inline(always)]
+fn axle_limits(
+    axle: &Axle,
+    m: &MotorParams,
+    slots: [usize; 3],
+    derate: &[f64; 6],
+    gear_lossy: bool,
+    own: &mut [(f64, f64)],
+) -> (f64, f64) {
+    match axle {
+        Axle::Unpowered => (0.0, 0.0),
+        Axle::Single(u) => {
+            let lim = own_limit(m, derate[slots[0]], u);
+            own[0] = lim;
+            unit_availability(u, lim, gear_lossy)
+        }
+        Axle::Dual([l, r]) => {
+            let (lim_l, lim_r) = (own_limit(m, derate[slots[1]], l), own_limit(m, derate[slots[2]], r));
+            own[..2].copy_from_slice(&[lim_l, lim_r]);
+            let (l, r) = (unit_availability(l, lim_l, gear_lossy), unit_availability(r, lim_r, gear_lossy));
+            (2.0 * l.0.min(r.0), 2.0 * l.1.max(r.1))
+        }
+    }
+}
+
+/// The torque (forward ≥ 0, backward ≤ 0) unit `u` can deliver at its wheel side on its own
+/// limits `lim` = (motoring, generating): what motor::apply gives for an unbounded request
+/// either way (forward torque is motoring when the rotor turns forward or stands, backward
+/// torque when it turns backward), after the transmission's losses (`gear_lossy`).
+#[inline(always)]
+fn unit_availability(u: &DriveUnit, (motoring, generating): (f64, f64), gear_lossy: bool) -> (f64, f64) {
+    let (dl, w) = (&u.dl, u.speed());
+    let forward = if w >= 0.0 { motoring } else { generating };
+    let backward = if w <= 0.0 { motoring } else { generating };
+    if gear_lossy {
+        wheel_torques_through(dl, forward, backward, w)
+    } else {
+        (forward * dl.ratio, -backward * dl.ratio)
+    }
 }
 
 /// The mechanical powers (motoring, generating magnitudes, W) that keep a motor with loss map
@@ -180,6 +260,8 @@ impl Powertrain {
             unit_loss: [0.0; MAX_UNITS],
             loss_energy: 0.0,
             loss_at: None,
+            seg_h: [ts, ts],
+            own: [(0.0, 0.0); MAX_UNITS],
         };
         pt.refresh();
         pt
@@ -320,73 +402,28 @@ impl Powertrain {
     /// Reads the tunable motor limits from `p` each tick; `derate` (positions F R FL FR RL RR)
     /// scales each motor's capability (fault injection).
     pub fn control(&mut self, p: &Params, req: &[f64; 4], derate: &[f64; 6], p_discharge: f64, p_charge: f64) {
-        let own = self.own_limits(p, derate);
-        self.control_with(p, &own, req, derate, p_discharge, p_charge);
+        self.limits_and_availability(p, derate);
+        self.control_with(p, req, derate, p_discharge, p_charge);
     }
 
     /// Each motor's own (motoring, generating) torque limits at its present speed, derated, in
     /// unit order (front units, then rear): what both the availability and the control of a
     /// tick use, computed once.
     pub fn own_limits(&self, p: &Params, derate: &[f64; 6]) -> OwnLimits {
-        self.limits_and_availability(p, derate).0
-    }
-
-    /// [`Powertrain::own_limits`] and both axles' [`Powertrain::axle_availability`] from them, in
-    /// one pass over the units (each axle's units by its variant, so their number is known).
-    pub fn limits_and_availability(&self, p: &Params, derate: &[f64; 6]) -> (OwnLimits, AxleAvailability) {
         let mut own = [(0.0, 0.0); MAX_UNITS];
-        let mut avail = [(0.0, 0.0); 2];
-        let mut n = 0;
-        for (a, axle) in self.axles.iter().enumerate() {
-            let m = &axle_params(p, a).motor;
-            match axle {
-                Axle::Unpowered => {}
-                Axle::Single(u) => {
-                    let lim = own_limit(m, derate[SLOT_SINGLE[a]], u);
-                    own[n] = lim;
-                    avail[a] = self.unit_availability(u, lim);
-                    n += 1;
-                }
-                Axle::Dual([l, r]) => {
-                    let (lim_l, lim_r) =
-                        (own_limit(m, derate[SLOT_DUAL[a][0]], l), own_limit(m, derate[SLOT_DUAL[a][1]], r));
-                    own[n] = lim_l;
-                    own[n + 1] = lim_r;
-                    let (l, r) = (self.unit_availability(l, lim_l), self.unit_availability(r, lim_r));
-                    avail[a] = (2.0 * l.0.min(r.0), 2.0 * l.1.max(r.1));
-                    n += 2;
-                }
-            }
-        }
-        (own, avail)
+        limits_into(&self.axles, self.driveline_lossy, p, derate, &mut own);
+        own
     }
 
-    /// The torque (forward ≥ 0, backward ≤ 0) unit `u` can deliver at its wheel side on its own
-    /// limits `lim` = (motoring, generating): what motor::apply gives for an unbounded request
-    /// either way (forward torque is motoring when the rotor turns forward or stands, backward
-    /// torque when it turns backward), after the transmission's losses.
-    #[inline(always)]
-    fn unit_availability(&self, u: &DriveUnit, (motoring, generating): (f64, f64)) -> (f64, f64) {
-        let (dl, w) = (&u.dl, u.speed());
-        let forward = if w >= 0.0 { motoring } else { generating };
-        let backward = if w <= 0.0 { motoring } else { generating };
-        if self.driveline_lossy {
-            wheel_torques_through(dl, forward, backward, w)
-        } else {
-            (forward * dl.ratio, -backward * dl.ratio)
-        }
+    /// Both axles' [`Powertrain::axle_availability`] at the tick, keeping the
+    /// [`Powertrain::own_limits`] they come from for the tick's [`Powertrain::control_with`].
+    pub fn limits_and_availability(&mut self, p: &Params, derate: &[f64; 6]) -> AxleAvailability {
+        limits_into(&self.axles, self.driveline_lossy, p, derate, &mut self.own)
     }
 
-    /// [`Powertrain::control`] with the tick's [`Powertrain::own_limits`].
-    pub fn control_with(
-        &mut self,
-        p: &Params,
-        own: &OwnLimits,
-        req: &[f64; 4],
-        derate: &[f64; 6],
-        p_discharge: f64,
-        p_charge: f64,
-    ) {
+    /// [`Powertrain::control`] with the tick's [`Powertrain::own_limits`] (kept by
+    /// [`Powertrain::limits_and_availability`]).
+    pub fn control_with(&mut self, p: &Params, req: &[f64; 4], derate: &[f64; 6], p_discharge: f64, p_charge: f64) {
         let mut r = Requests::default();
         // the motoring and the generating sums of the requested powers, in unit order
         // ([`power_limit::sums`])
@@ -398,7 +435,7 @@ impl Powertrain {
                 neg += p;
             }
         };
-        let gear_lossy = self.driveline_lossy;
+        let (gear_lossy, own) = (self.driveline_lossy, &self.own);
         for (a, axle) in self.axles.iter_mut().enumerate() {
             let req = pair(req, a);
             match axle {
@@ -497,25 +534,60 @@ impl Powertrain {
 
     /// Integrates all units over `h` seconds against the held wheel speeds.
     pub fn advance(&mut self, h: f64, wheel_speed: &[f64; 4]) {
+        let seg = self.segment(h);
         if self.has_losses() {
             return self.advance_lossy(h, wheel_speed);
         }
         let p0 = self.power_now;
+        // the battery power at the segment's end, T_EM · ω_m summed in unit order as
+        // [`Powertrain::refresh`] does
+        let mut p1 = -0.0;
         for (a, axle) in self.axles.iter_mut().enumerate() {
             let w = pair(wheel_speed, a);
-            let ws = [axle.unit_wheel_speed(0, w), axle.unit_wheel_speed(1, w)];
-            for (k, unit) in axle.units_mut().iter_mut().enumerate() {
-                unit.advance(h, ws[k]);
+            match axle {
+                Axle::Unpowered => {}
+                Axle::Single(u) => {
+                    u.advance_lossless(seg, 0.5 * (w[0] + w[1]));
+                    p1 += u.torque() * u.speed();
+                }
+                Axle::Dual([l, r]) => {
+                    l.advance_lossless(seg, w[0]);
+                    p1 += l.torque() * l.speed();
+                    r.advance_lossless(seg, w[1]);
+                    p1 += r.torque() * r.speed();
+                }
             }
         }
-        self.integrate_power(h, p0);
+        self.power_now = p1;
+        self.integrate_power_from(h, p0);
+    }
+
+    /// Which discretization a segment of `h` seconds uses, rebuilding every unit's other one when
+    /// `h` is new.
+    fn segment(&mut self, h: f64) -> Segment {
+        if h == self.seg_h[0] {
+            return Segment::Tick;
+        }
+        if h != self.seg_h[1] {
+            for u in self.axles.iter_mut().flat_map(|a| a.units_mut()) {
+                u.rediscretize_other(h);
+            }
+            self.seg_h[1] = h;
+        }
+        Segment::Other
     }
 
     /// After the units have moved over `h` seconds: the state's power and losses, and the energy
     /// and the battery's charge from the power `p0` at the segment's start.
     fn integrate_power(&mut self, h: f64, p0: f64) {
-        // Trapezoidal: the power is bilinear in the state, the only non-exact quantity here.
         self.refresh();
+        self.integrate_power_from(h, p0);
+    }
+
+    /// [`Powertrain::integrate_power`] with the state's power and losses already refreshed.
+    #[inline(always)]
+    fn integrate_power_from(&mut self, h: f64, p0: f64) {
+        // Trapezoidal: the power is bilinear in the state, the only non-exact quantity here.
         let p1 = self.power_now;
         self.energy += 0.5 * (p0 + p1) * h;
         self.battery.advance(h, p0, p1);
@@ -566,7 +638,8 @@ impl Powertrain {
     /// symmetric (moving torque across would make a yaw moment nobody asked for), so that is what
     /// it can deliver.
     pub fn axle_availability(&self, p: &Params, axle: usize, derate: &[f64; 6]) -> (f64, f64) {
-        self.limits_and_availability(p, derate).1[axle]
+        let mut own = [(0.0, 0.0); MAX_UNITS];
+        limits_into(&self.axles, self.driveline_lossy, p, derate, &mut own)[axle]
     }
 
     /// Electrical power of all motors at the present state, W: T_EM · ω_m plus each motor's and
@@ -576,6 +649,20 @@ impl Powertrain {
         self.power_now
     }
 
+    /// The outputs of unit `u` (number `n` in unit order) in output slot `slot` at wheel speed
+    /// `w`, its reaction on the body added to `body`: its shaft torque, computed once for both.
+    #[inline(always)]
+    fn unit_outputs(&self, u: &DriveUnit, slot: usize, n: usize, w: f64, out: &mut Outputs, body: &mut f64) -> f64 {
+        out.motor_torque[slot] = u.torque();
+        out.motor_speed[slot] = u.speed();
+        if self.lossy {
+            out.motor_power_loss[slot] = self.unit_loss[n];
+        }
+        let t_s = u.shaft_torque(w);
+        *body += u.body_torque_for(t_s);
+        t_s
+    }
+
     /// Writes every powertrain output for the current state and wheel speeds.
     pub fn outputs(&self, wheel_speed: &[f64; 4], out: &mut Outputs) {
         out.motor_torque = [0.0; 6];
@@ -583,27 +670,30 @@ impl Powertrain {
         if self.lossy {
             out.motor_power_loss = [0.0; 6];
         }
-        out.body_torque = 0.0;
+        // the units' reactions on the body, added in unit order
+        let mut body = 0.0;
         let mut n = 0;
-        for (a, axle) in self.axles.iter().enumerate() {
+        for a in 0..2 {
             let w = pair(wheel_speed, a);
-            // each unit's shaft torque, once for its wheels and its reaction on the body
-            let mut t_shaft = [0.0; 2];
-            for (k, unit) in axle.units().iter().enumerate() {
-                let slot = slot(axle, a, k);
-                out.motor_torque[slot] = unit.torque();
-                out.motor_speed[slot] = unit.speed();
-                if self.lossy {
-                    out.motor_power_loss[slot] = self.unit_loss[n];
+            let t = match &self.axles[a] {
+                Axle::Unpowered => [0.0, 0.0],
+                Axle::Single(u) => {
+                    // the shaft is both half-shafts: half its torque to each wheel
+                    let t = 0.5 * self.unit_outputs(u, SLOT_SINGLE[a], n, 0.5 * (w[0] + w[1]), out, &mut body);
+                    n += 1;
+                    [t, t]
                 }
-                n += 1;
-                t_shaft[k] = unit.shaft_torque(axle.unit_wheel_speed(k, w));
-                out.body_torque += unit.body_torque_for(t_shaft[k]);
-            }
-            let t = axle.wheel_torques(t_shaft);
+                Axle::Dual([l, r]) => {
+                    let t_l = self.unit_outputs(l, SLOT_DUAL[a][0], n, w[0], out, &mut body);
+                    let t_r = self.unit_outputs(r, SLOT_DUAL[a][1], n + 1, w[1], out, &mut body);
+                    n += 2;
+                    [t_l, t_r]
+                }
+            };
             out.wheel_torque[2 * a] = t[0];
             out.wheel_torque[2 * a + 1] = t[1];
         }
+        out.body_torque = body;
         out.battery_power = self.power_now;
         out.power_loss = self.loss_now(wheel_speed);
         out.battery_energy = self.energy;
