@@ -26,9 +26,11 @@ pub struct AxleParams {
 
 /// One axle of the powertrain.
 // Unboxed on purpose: the variants are fixed-size and live for the whole run; a box would only
-// add an indirection to the hot path.
+// add an indirection to the hot path. A tag of its own (repr): a tag in a niche of the units'
+// data costs instructions at every match.
 #[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug)]
+#[repr(u8)]
 pub enum Axle {
     /// No motor: both wheels free (zero drive torque).
     Unpowered,
