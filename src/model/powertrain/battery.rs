@@ -65,8 +65,9 @@ impl BatteryParams {
     /// Open-circuit voltage [V] at `soc`.
     pub fn ocv(&self, soc: f64) -> f64 {
         let x = if soc.is_nan() { 0.0 } else { soc.clamp(0.0, 1.0) } * (OCV_POINTS - 1) as f64;
-        // x ≥ 0: the conversion truncates, which is the floor (without a call to floor)
-        let k = (x as usize).min(OCV_POINTS - 2);
+        // x in [0, 10]: the conversion truncates, which is the floor (without a call to floor),
+        // and to a signed integer it needs no code for negative values
+        let k = (x as i64).min(OCV_POINTS as i64 - 2) as usize;
         let t = x - k as f64;
         self.ocv_v[k] + t * (self.ocv_v[k + 1] - self.ocv_v[k])
     }

@@ -227,7 +227,7 @@ impl Discrete {
     }
 
     /// [`Discrete::apply`] in place: `x` becomes x⁺.
-    #[inline]
+    #[inline(always)]
     pub fn apply_to(&self, x: &mut State, t_cmd: f64, w_w: f64) {
         if !self.lag_only {
             return self.apply_full_to(x, t_cmd, w_w);

@@ -142,7 +142,9 @@ fn axle_limits(
             let (lim_l, lim_r) = (own_limit(m, derate[slots[1]], l), own_limit(m, derate[slots[2]], r));
             own[..2].copy_from_slice(&[lim_l, lim_r]);
             let (l, r) = (unit_availability(l, lim_l, gear_lossy), unit_availability(r, lim_r, gear_lossy));
-            (2.0 * l.0.min(r.0), 2.0 * l.1.max(r.1))
+            // the weaker of the two: f64::min and max as they compile here, r < l ? r : l and
+            // r > l ? r : l, without their NaN case (these are never NaN)
+            (2.0 * if r.0 < l.0 { r.0 } else { l.0 }, 2.0 * if r.1 > l.1 { r.1 } else { l.1 })
         }
     }
 }
