@@ -335,6 +335,14 @@ impl DriveUnit {
         -(t_s + self.physics.rotor_net_torque(&self.dl, &self.x, t_s))
     }
 
+    /// [`DriveUnit::body_torque_for`] through the report's lossless transmission (what it gives
+    /// when the unit's transmission loses nothing).
+    #[inline(always)]
+    pub fn body_torque_lossless(&self, t_s: f64) -> f64 {
+        // T_s/i as T_s·(1/i) (eq. 5), as Physics::rotor_net_torque
+        -(t_s + (self.x[0] - t_s * self.dl.inv_ratio()))
+    }
+
     /// Power lost in the transmission and to the drag (W, ≥ 0) at wheel speed `w_w`.
     pub fn driveline_loss(&self, w_w: f64) -> f64 {
         self.dl.power_loss(self.shaft_torque(w_w), self.x[1])

@@ -651,18 +651,29 @@ impl Powertrain {
         self.power_now
     }
 
-    /// The outputs of unit `u` (number `n` in unit order) in output slot `slot` at wheel speed
-    /// `w`, its reaction on the body added to `body`: its shaft torque, computed once for both.
+    /// The outputs of unit `u` in output slot `slot` at wheel speed `w`, its reaction on the body
+    /// added to `body`: its shaft torque, computed once for both.
     #[inline(always)]
-    fn unit_outputs(&self, u: &DriveUnit, slot: usize, n: usize, w: f64, out: &mut Outputs, body: &mut f64) -> f64 {
+    fn unit_outputs(&self, u: &DriveUnit, slot: usize, w: f64, out: &mut Outputs, body: &mut f64) -> f64 {
         out.motor_torque[slot] = u.torque();
         out.motor_speed[slot] = u.speed();
-        if self.lossy {
-            out.motor_power_loss[slot] = self.unit_loss[n];
-        }
         let t_s = u.shaft_torque(w);
-        *body += u.body_torque_for(t_s);
+        *body += if self.driveline_lossy { u.body_torque_for(t_s) } else { u.body_torque_lossless(t_s) };
         t_s
+    }
+
+    /// The motors' and inverters' losses into `out`, by unit.
+    // out of line: the report's lossless model never takes it
+    #[inline(never)]
+    fn loss_outputs(&self, out: &mut Outputs) {
+        out.motor_power_loss = [0.0; 6];
+        let mut n = 0;
+        for (a, axle) in self.axles.iter().enumerate() {
+            for k in 0..axle.n_motor() {
+                out.motor_power_loss[slot(axle, a, k)] = self.unit_loss[n];
+                n += 1;
+            }
+        }
     }
 
     /// Writes every powertrain output for the current state and wheel speeds.
@@ -670,26 +681,22 @@ impl Powertrain {
         out.motor_torque = [0.0; 6];
         out.motor_speed = [0.0; 6];
         if self.lossy {
-            out.motor_power_loss = [0.0; 6];
+            self.loss_outputs(out);
         }
         // the units' reactions on the body, added in unit order
         let mut body = 0.0;
-        let mut n = 0;
         for a in 0..2 {
             let w = pair(wheel_speed, a);
             let t = match &self.axles[a] {
                 Axle::Unpowered => [0.0, 0.0],
                 Axle::Single(u) => {
                     // the shaft is both half-shafts: half its torque to each wheel
-                    let t = 0.5 * self.unit_outputs(u, SLOT_SINGLE[a], n, 0.5 * (w[0] + w[1]), out, &mut body);
-                    n += 1;
+                    let t = 0.5 * self.unit_outputs(u, SLOT_SINGLE[a], 0.5 * (w[0] + w[1]), out, &mut body);
                     [t, t]
                 }
                 Axle::Dual([l, r]) => {
-                    let t_l = self.unit_outputs(l, SLOT_DUAL[a][0], n, w[0], out, &mut body);
-                    let t_r = self.unit_outputs(r, SLOT_DUAL[a][1], n + 1, w[1], out, &mut body);
-                    n += 2;
-                    [t_l, t_r]
+                    let t_l = self.unit_outputs(l, SLOT_DUAL[a][0], w[0], out, &mut body);
+                    [t_l, self.unit_outputs(r, SLOT_DUAL[a][1], w[1], out, &mut body)]
                 }
             };
             out.wheel_torque[2 * a] = t[0];
