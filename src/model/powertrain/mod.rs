@@ -165,6 +165,34 @@ fn unit_availability(u: &DriveUnit, (motoring, generating): (f64, f64), gear_los
     }
 }
 
+/// The command of `unit` (motor `m`, derated by `d`, its axle's loss map `losses`) for its
+/// battery shares (motoring, generating; W, ∞ = unlimited) and its rotor-side request `t_rotor`,
+/// where a share binds; else it keeps its command on its own limits.
+#[inline(always)]
+fn command_within(
+    unit: &mut DriveUnit,
+    m: &MotorParams,
+    d: f64,
+    (map, scale): &(LossMap, LossScale),
+    ((lm, lg), t_rotor): ((f64, f64), f64),
+) {
+    // unlimited shares (the battery does not bind): the torque on the own limits
+    if lm == f64::INFINITY && lg == f64::INFINITY {
+        return;
+    }
+    let m = &derated(m, d);
+    let w = unit.speed();
+    // a share that covers the motor's own power with any loss changes nothing
+    let covered = |map: &LossMap| lm >= m.p_max + map.max_loss_w(scale) && lg >= m.p_max;
+    let (pm, pg) = if map.is_empty() || covered(map) { (lm, lg) } else { mechanical_shares(map, scale, w, lm, lg) };
+    // the battery's share only matters when it is below the motor's own power; then the smaller
+    // of the two (f64::min as it compiles here, without its NaN case: neither is NaN)
+    if pm < m.p_max || pg < m.p_max {
+        let (pm, pg) = (if pm < m.p_max { pm } else { m.p_max }, if pg < m.p_max { pg } else { m.p_max });
+        unit.cmd = motor::command(m, t_rotor, w, pm, pg);
+    }
+}
+
 /// The mechanical powers (motoring, generating magnitudes, W) that keep a motor with loss map
 /// `map` at speed `w` within its battery shares `p_motoring`, `p_generating` (electrical
 /// magnitudes). Motoring draws P_mech + loss, generating returns P_mech − loss; the loss is taken
@@ -508,27 +536,20 @@ impl Powertrain {
         threshold: f64,
     ) {
         let lim = power_limit::arbitrate_with_sums(p_req, n, sums, p_discharge, p_charge, threshold);
+        let shares = |u: usize| ((lim.motoring[u], lim.generating[u]), t_rotor[u]);
         let mut u = 0;
-        for (a, axle) in self.axles.iter_mut().enumerate() {
-            let ap = axle_params(p, a);
-            let slots = [slot(axle, a, 0), slot(axle, a, 1)];
-            let (map, scale) = &self.losses[a];
-            for (k, unit) in axle.units_mut().iter_mut().enumerate() {
-                let (lm, lg) = (lim.motoring[u], lim.generating[u]);
-                u += 1;
-                // unlimited shares (the battery does not bind): the torque on the own limits
-                if lm == f64::INFINITY && lg == f64::INFINITY {
-                    continue;
+        for a in 0..2 {
+            let (m, losses) = (&axle_params(p, a).motor, &self.losses[a]);
+            match &mut self.axles[a] {
+                Axle::Unpowered => {}
+                Axle::Single(unit) => {
+                    command_within(unit, m, derate[SLOT_SINGLE[a]], losses, shares(u));
+                    u += 1;
                 }
-                let m = &derated(&ap.motor, derate[slots[k]]);
-                let w = unit.speed();
-                // a share that covers the motor's own power with any loss changes nothing
-                let covered = |map: &LossMap| lm >= m.p_max + map.max_loss_w(scale) && lg >= m.p_max;
-                let (pm, pg) =
-                    if map.is_empty() || covered(map) { (lm, lg) } else { mechanical_shares(map, scale, w, lm, lg) };
-                // the battery's share only matters when it is below the motor's own power
-                if pm < m.p_max || pg < m.p_max {
-                    unit.cmd = motor::command(m, t_rotor[u - 1], w, m.p_max.min(pm), m.p_max.min(pg));
+                Axle::Dual([l, r]) => {
+                    command_within(l, m, derate[SLOT_DUAL[a][0]], losses, shares(u));
+                    command_within(r, m, derate[SLOT_DUAL[a][1]], losses, shares(u + 1));
+                    u += 2;
                 }
             }
         }
