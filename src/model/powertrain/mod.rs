@@ -313,10 +313,17 @@ impl Powertrain {
     /// the present state when they changed: called before every step, so a parameter set
     /// between steps counts from the next segment on, in an instance and in one restored from
     /// its state alike.
+    #[inline(always)]
     pub fn update_scales(&mut self, p: &Params) {
-        if !self.lossy {
-            return;
+        if self.lossy {
+            self.update_lossy_scales(p);
         }
+    }
+
+    /// [`Powertrain::update_scales`] with loss maps.
+    // out of line: the report's lossless model never takes it
+    #[inline(never)]
+    fn update_lossy_scales(&mut self, p: &Params) {
         if !(self.losses[0].1.is_of(&p.front.motor) && self.losses[1].1.is_of(&p.rear.motor)) {
             self.losses[0].1 = LossScale::of(&p.front.motor);
             self.losses[1].1 = LossScale::of(&p.rear.motor);
@@ -378,9 +385,20 @@ impl Powertrain {
     /// `need` = (propulsion, regeneration magnitude), W: the caller only compares the result with
     /// these (the powertrain's own availability at the wheel speed): a side whose limit provably
     /// reaches its need returns a bound instead of the exact value, skipping the loss lookups.
+    #[inline(always)]
     pub fn wheel_power_limits(&self, p_discharge: f64, p_charge: f64, need: (f64, f64)) -> (f64, f64) {
+        if !self.has_losses() {
+            return (p_discharge, p_charge);
+        }
+        self.wheel_power_limits_lossy(p_discharge, p_charge, need)
+    }
+
+    /// [`Powertrain::wheel_power_limits`] with losses.
+    // out of line: the report's lossless model never takes it
+    #[inline(never)]
+    fn wheel_power_limits_lossy(&self, p_discharge: f64, p_charge: f64, need: (f64, f64)) -> (f64, f64) {
         let n: usize = self.axles.iter().map(Axle::n_motor).sum();
-        if !self.has_losses() || n == 0 || !p_discharge.is_finite() || !p_charge.is_finite() {
+        if n == 0 || !p_discharge.is_finite() || !p_charge.is_finite() {
             return (p_discharge, p_charge);
         }
         let share = 1.0 / n as f64;
