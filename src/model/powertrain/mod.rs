@@ -243,9 +243,8 @@ fn axle_params(p: &Params, axle: usize) -> &AxleParams {
 struct Requests {
     /// units so far
     n: usize,
-    /// per unit: the request at the rotor, and as the motor's own limits let it through
+    /// per unit: the request at the rotor (as the motor's own limits let it through: its command)
     t_rotor: [f64; MAX_UNITS],
-    t_req: [f64; MAX_UNITS],
     /// Requested power per unit: what the motor would deliver of its request on its own limits,
     /// so a share of the battery limit that a motor could not use is not lost.
     p_req: [f64; MAX_UNITS],
@@ -264,7 +263,7 @@ impl Requests {
         let t = motor::apply(t_r, w, own[n]);
         let pw = t * w;
         unit.cmd = t;
-        (self.t_rotor[n], self.t_req[n], self.p_req[n]) = (t_r, t, pw);
+        (self.t_rotor[n], self.p_req[n]) = (t_r, pw);
         self.n = n + 1;
         pw
     }
@@ -497,8 +496,7 @@ impl Powertrain {
         }
         let threshold = p.power_limit.threshold;
         if self.lossy {
-            (pos, neg) =
-                self.with_motor_losses(&mut r.p_req, &r.t_req, r.n, (pos, neg), p_discharge, p_charge, threshold);
+            (pos, neg) = self.with_motor_losses(&mut r.p_req, r.n, (pos, neg), p_discharge, p_charge, threshold);
         }
         if power_limit::could_limit(pos, -neg, p_discharge, p_charge, threshold) {
             self.share_battery(p, derate, (&r.p_req, &r.t_rotor), r.n, (pos, neg), p_discharge, p_charge, threshold);
@@ -506,7 +504,8 @@ impl Powertrain {
     }
 
     /// The battery's side of the requested powers `p_req` (their sums `sums`) with the motor's
-    /// and inverter's loss at the torques `t_req`, and its sums. The losses (≥ 0) can only raise
+    /// and inverter's loss at the units' commands (their requests on their own limits), and its
+    /// sums. The losses (≥ 0) can only raise
     /// the motoring sum, by at most each map's largest loss, and only lower the generating one:
     /// when the battery could not limit even so, they change nothing.
     // out of line: the report's lossless model never takes it
@@ -515,7 +514,6 @@ impl Powertrain {
     fn with_motor_losses(
         &self,
         p_req: &mut [f64; MAX_UNITS],
-        t_req: &[f64; MAX_UNITS],
         n: usize,
         (pos, neg): (f64, f64),
         p_discharge: f64,
@@ -530,7 +528,7 @@ impl Powertrain {
         let mut u = 0;
         for (axle, (map, scale)) in self.axles.iter().zip(&self.losses) {
             for unit in axle.units() {
-                p_req[u] += map.loss_w(scale, t_req[u], unit.speed());
+                p_req[u] += map.loss_w(scale, unit.cmd, unit.speed());
                 u += 1;
             }
         }
@@ -583,9 +581,9 @@ impl Powertrain {
         // the battery power at the segment's end, T_EM · ω_m summed in unit order as
         // [`Powertrain::refresh`] does
         let mut p1 = -0.0;
-        for (a, axle) in self.axles.iter_mut().enumerate() {
+        for a in 0..2 {
             let w = pair(wheel_speed, a);
-            match axle {
+            match &mut self.axles[a] {
                 Axle::Unpowered => {}
                 Axle::Single(u) => {
                     u.advance_lossless(seg, 0.5 * (w[0] + w[1]));
