@@ -137,11 +137,11 @@ impl Physics {
                 gamma[c][r] = e[(r, NX + c)];
             }
         }
-        // the torque lag's row and its integral's depend on the torque and the command alone (A's
-        // rows 0 and 4 and B's have nothing else): their other entries are 0, unless a rounding in
-        // the matrix exponential left a tiny one (then every entry counts)
-        let lag_only = [0, 4].iter().all(|&r| phi[1][r] == 0.0 && phi[2][r] == 0.0 && gamma[1][r] == 0.0);
-        Discrete { h, phi, gamma, lag_only }
+        // the torque impulse depends on the torque and the command alone (A's row 4 and the
+        // torque lag's row have nothing else): its other entries are 0, unless a rounding in the
+        // matrix exponential left a tiny one (then every entry counts)
+        let torque_impulse_only = phi[1][4] == 0.0 && phi[2][4] == 0.0 && gamma[1][4] == 0.0;
+        Discrete { h, phi, gamma, torque_impulse_only }
     }
 
     /// Shaft torque for state `x` and wheel speed `w_w`.
@@ -212,9 +212,9 @@ pub struct Discrete {
     pub h: f64,
     phi: [[f64; NX]; NC],
     gamma: [[f64; NX]; NU],
-    /// whether rows 0 and 4 have no entries but those of the torque and the command (Φ[r][1],
-    /// Φ[r][2] and Γ[r][1] exactly 0)
-    lag_only: bool,
+    /// whether row 4 (∫T_EM) has no entries but those of the torque and the command (Φ[4][1],
+    /// Φ[4][2] and Γ[4][1] exactly 0)
+    torque_impulse_only: bool,
 }
 
 impl Discrete {
@@ -229,18 +229,13 @@ impl Discrete {
     /// [`Discrete::apply`] in place: `x` becomes x⁺.
     #[inline(always)]
     pub fn apply_to(&self, x: &mut State, t_cmd: f64, w_w: f64) {
-        if !self.lag_only {
+        if !self.torque_impulse_only {
             return self.apply_full_to(x, t_cmd, w_w);
         }
         let [p0, p1, p2] = &self.phi;
         let [g0, g1, _] = &self.gamma;
         let old = *x;
-        // Rows 0 and 4 without the terms of their zero entries: with the state and the wheel speed
-        // finite, each is a ±0, and adding a ±0 leaves a sum as it is but for the sign of a zero
-        // sum. Row 0 still ends with + 0.0 (a zero is +0 either way); the impulse row 4 adds its
-        // own old value, never −0 (it starts at +0 and a sum is −0 only of two −0).
-        x[0] = p0[0] * old[0] + g0[0] * t_cmd + 0.0;
-        for r in 1..NX - 1 {
+        for r in 0..NX - 1 {
             x[r] = p0[r] * old[0]
                 + p1[r] * old[1]
                 + p2[r] * old[2]
@@ -248,6 +243,9 @@ impl Discrete {
                 + g1[r] * w_w
                 + if r >= NC { old[r] } else { 0.0 };
         }
+        // Row 4 without the terms of its zero entries: with the state and the wheel speed finite,
+        // each is a ±0, and adding a ±0 leaves a sum as it is but for the sign of a zero sum; the
+        // row adds its own old value, never −0 (it starts at +0, and a sum is −0 only of two −0).
         x[4] = p0[4] * old[0] + g0[4] * t_cmd + old[4];
     }
 
@@ -551,23 +549,23 @@ mod tests {
     }
 
     #[test]
-    fn the_torque_rows_without_their_zero_entries_give_the_full_product_bit_for_bit() {
+    fn the_torque_impulse_without_its_zero_entries_gives_the_full_product_bit_for_bit() {
         let mut back = moving_state();
         (back[0], back[1], back[2], back[3]) = (-120.0, -40.0, -0.002, 3.5);
         // the last: a rounding can leave an entry a tiny non-zero; then every entry counts
-        for (p, sparse) in [
+        for (p, zeros) in [
             (unit(), true),
             (Physics { k: 16000.0, b: 100.0, ..unit() }, true),
             (Physics { j: 1e-6, tc: 1e-5, ..unit() }, false),
         ] {
             for h in [1e-5, 1e-4, 1e-3, 2.5e-3, 0.1, 1.0] {
                 let d = p.discretize(h);
-                assert!(d.lag_only || !sparse, "h {h}");
+                assert!(d.torque_impulse_only || !zeros, "h {h}");
                 for (x, t, w) in [(moving_state(), 220.0, 31.0), (State::zeros(), 0.0, 0.0), (back, -0.0, -5.0)] {
-                    let (mut lag_only, mut full) = (x, x);
-                    d.apply_to(&mut lag_only, t, w);
+                    let (mut sparse, mut full) = (x, x);
+                    d.apply_to(&mut sparse, t, w);
                     d.apply_full_to(&mut full, t, w);
-                    assert_eq!(lag_only.map(f64::to_bits), full.map(f64::to_bits), "h {h}");
+                    assert_eq!(sparse.map(f64::to_bits), full.map(f64::to_bits), "h {h}");
                 }
             }
         }
