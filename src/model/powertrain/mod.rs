@@ -99,34 +99,19 @@ fn limits_into(
     derate: &[f64; 6],
     own: &mut OwnLimits,
 ) -> AxleAvailability {
-    let front = axle_limits(
-        &axles[0],
-        &p.front.motor,
-        [SLOT_SINGLE[0], SLOT_DUAL[0][0], SLOT_DUAL[0][1]],
-        derate,
-        gear_lossy,
-        own,
-    );
-    let rest = &mut own[axles[0].n_motor()..];
-    let rear = axle_limits(
-        &axles[1],
-        &p.rear.motor,
-        [SLOT_SINGLE[1], SLOT_DUAL[1][0], SLOT_DUAL[1][1]],
-        derate,
-        gear_lossy,
-        rest,
-    );
+    let front = axle_limits(&axles[0], 0, &p.front.motor, derate, gear_lossy, own);
+    let rear = axle_limits(&axles[1], 1, &p.rear.motor, derate, gear_lossy, &mut own[axles[0].n_motor()..]);
     [front, rear]
 }
 
-/// The own limits of the units of `axle` with motor `m` into `own` (from its first unit on), the
-/// derating at `slots` (positions of a single motor, the left and the right one) of `derate`, and
-/// the axle's [`Powertrain::axle_availability`] from them.
+/// The own limits of the units of `axle` (number `a`) with motor `m`, derated by `derate`, into
+/// `own` (from the axle's first unit on), and the axle's [`Powertrain::axle_availability`] from
+/// them.
 #[inline(always)]
 fn axle_limits(
     axle: &Axle,
+    a: usize,
     m: &MotorParams,
-    slots: [usize; 3],
     derate: &[f64; 6],
     gear_lossy: bool,
     own: &mut [(f64, f64)],
@@ -134,12 +119,12 @@ fn axle_limits(
     match axle {
         Axle::Unpowered => (0.0, 0.0),
         Axle::Single(u) => {
-            let lim = own_limit(m, derate[slots[0]], u);
+            let lim = own_limit(m, derate[SLOT_SINGLE[a]], u);
             own[0] = lim;
             unit_availability(u, lim, gear_lossy)
         }
         Axle::Dual([l, r]) => {
-            let (lim_l, lim_r) = (own_limit(m, derate[slots[1]], l), own_limit(m, derate[slots[2]], r));
+            let (lim_l, lim_r) = (own_limit(m, derate[SLOT_DUAL[a][0]], l), own_limit(m, derate[SLOT_DUAL[a][1]], r));
             own[..2].copy_from_slice(&[lim_l, lim_r]);
             let (l, r) = (unit_availability(l, lim_l, gear_lossy), unit_availability(r, lim_r, gear_lossy));
             // the weaker of the two: f64::min and max as they compile here, r < l ? r : l and
