@@ -16,7 +16,7 @@ pub mod transmission;
 
 use axle::Axle;
 use battery::Battery;
-use drive_unit::DriveUnit;
+use drive_unit::{DriveUnit, Segment};
 use loss_map::{LossMap, LossScale};
 use motor::MotorParams;
 use power_limit::MAX_UNITS;
@@ -31,6 +31,9 @@ const SLOT_DUAL: [[usize; 2]; 2] = [[2, 3], [4, 5]];
 
 /// Per drive unit (front units, then rear): (motoring, generating) torque limit at the rotor, N m.
 pub type OwnLimits = [(f64, f64); MAX_UNITS];
+
+/// Per axle (front, rear): [`Powertrain::axle_availability`], N m at the wheels.
+pub type AxleAvailability = [(f64, f64); 2];
 
 /// The drive units of both axles and the battery energy counter.
 #[derive(Clone, Debug)]
@@ -57,6 +60,11 @@ pub struct Powertrain {
     /// the wheel speeds of the last segment's end and [`Powertrain::total_loss`] there: reused
     /// while the state and the speeds are the same (None after a restore or a new motor size)
     loss_at: Option<([f64; 4], f64)>,
+    /// the segment lengths (s) of every unit's two discretizations: a whole tick's and the other
+    /// one last used (what [`DriveUnit::advance`] keeps per unit)
+    seg_h: [f64; 2],
+    /// the tick's [`Powertrain::own_limits`], from [`Powertrain::limits_and_availability`]
+    own: OwnLimits,
 }
 
 /// Output slot (positions F R FL FR RL RR) of unit `k` of axle `a`.
@@ -71,6 +79,103 @@ fn slot(axle: &Axle, a: usize, k: usize) -> usize {
 fn derated(m: &MotorParams, d: f64) -> MotorParams {
     let d = d.clamp(0.0, 1.0);
     MotorParams { t_max: m.t_max * d, p_max: m.p_max * d, ..m.clone() }
+}
+
+/// The own (motoring, generating) torque limits of unit `u` with motor `m`, derated by `d`.
+#[inline(always)]
+fn own_limit(m: &MotorParams, d: f64, u: &DriveUnit) -> (f64, f64) {
+    let m = &derated(m, d);
+    motor::limits(m, u.speed(), m.p_max, m.p_max)
+}
+
+/// [`Powertrain::own_limits`] of `axles` (`gear_lossy`: whether a transmission loses power) into
+/// `own` and both axles' availability from them, in one pass over the units (each axle's units by
+/// its variant, so their number is known).
+#[inline(always)]
+fn limits_into(
+    axles: &[Axle; 2],
+    gear_lossy: bool,
+    p: &Params,
+    derate: &[f64; 6],
+    own: &mut OwnLimits,
+) -> AxleAvailability {
+    let front = axle_limits(&axles[0], 0, &p.front.motor, derate, gear_lossy, own);
+    let rear = axle_limits(&axles[1], 1, &p.rear.motor, derate, gear_lossy, &mut own[axles[0].n_motor()..]);
+    [front, rear]
+}
+
+/// The own limits of the units of `axle` (number `a`) with motor `m`, derated by `derate`, into
+/// `own` (from the axle's first unit on), and the axle's [`Powertrain::axle_availability`] from
+/// them.
+#[inline(always)]
+fn axle_limits(
+    axle: &Axle,
+    a: usize,
+    m: &MotorParams,
+    derate: &[f64; 6],
+    gear_lossy: bool,
+    own: &mut [(f64, f64)],
+) -> (f64, f64) {
+    match axle {
+        Axle::Unpowered => (0.0, 0.0),
+        Axle::Single(u) => {
+            let lim = own_limit(m, derate[SLOT_SINGLE[a]], u);
+            own[0] = lim;
+            unit_availability(u, lim, gear_lossy)
+        }
+        Axle::Dual([l, r]) => {
+            let (lim_l, lim_r) = (own_limit(m, derate[SLOT_DUAL[a][0]], l), own_limit(m, derate[SLOT_DUAL[a][1]], r));
+            own[..2].copy_from_slice(&[lim_l, lim_r]);
+            let (l, r) = (unit_availability(l, lim_l, gear_lossy), unit_availability(r, lim_r, gear_lossy));
+            // the weaker of the two: f64::min and max as they compile here, r < l ? r : l and
+            // r > l ? r : l, without their NaN case (these are never NaN)
+            (2.0 * if r.0 < l.0 { r.0 } else { l.0 }, 2.0 * if r.1 > l.1 { r.1 } else { l.1 })
+        }
+    }
+}
+
+/// The torque (forward ≥ 0, backward ≤ 0) unit `u` can deliver at its wheel side on its own
+/// limits `lim` = (motoring, generating): what motor::apply gives for an unbounded request
+/// either way (forward torque is motoring when the rotor turns forward or stands, backward
+/// torque when it turns backward), after the transmission's losses (`gear_lossy`).
+#[inline(always)]
+fn unit_availability(u: &DriveUnit, (motoring, generating): (f64, f64), gear_lossy: bool) -> (f64, f64) {
+    let (dl, w) = (&u.dl, u.speed());
+    let forward = if w >= 0.0 { motoring } else { generating };
+    let backward = if w <= 0.0 { motoring } else { generating };
+    if gear_lossy {
+        wheel_torques_through(dl, forward, backward, w)
+    } else {
+        (forward * dl.ratio, -backward * dl.ratio)
+    }
+}
+
+/// The command of `unit` (motor `m`, derated by `d`, its axle's loss map `losses`) for its
+/// battery shares (motoring, generating; W, ∞ = unlimited) and its rotor-side request `t_rotor`,
+/// where a share binds; else it keeps its command on its own limits.
+#[inline(always)]
+fn command_within(
+    unit: &mut DriveUnit,
+    m: &MotorParams,
+    d: f64,
+    (map, scale): &(LossMap, LossScale),
+    ((lm, lg), t_rotor): ((f64, f64), f64),
+) {
+    // unlimited shares (the battery does not bind): the torque on the own limits
+    if lm == f64::INFINITY && lg == f64::INFINITY {
+        return;
+    }
+    let m = &derated(m, d);
+    let w = unit.speed();
+    // a share that covers the motor's own power with any loss changes nothing
+    let covered = |map: &LossMap| lm >= m.p_max + map.max_loss_w(scale) && lg >= m.p_max;
+    let (pm, pg) = if map.is_empty() || covered(map) { (lm, lg) } else { mechanical_shares(map, scale, w, lm, lg) };
+    // the battery's share only matters when it is below the motor's own power; then the smaller
+    // of the two (f64::min as it compiles here, without its NaN case: neither is NaN)
+    if pm < m.p_max || pg < m.p_max {
+        let (pm, pg) = (if pm < m.p_max { pm } else { m.p_max }, if pg < m.p_max { pg } else { m.p_max });
+        unit.cmd = motor::command(m, t_rotor, w, pm, pg);
+    }
 }
 
 /// The mechanical powers (motoring, generating magnitudes, W) that keep a motor with loss map
@@ -118,6 +223,37 @@ fn axle_params(p: &Params, axle: usize) -> &AxleParams {
     }
 }
 
+/// A tick's requests, unit by unit (front units, then rear).
+#[derive(Default)]
+struct Requests {
+    /// units so far
+    n: usize,
+    /// per unit: the request at the rotor (as the motor's own limits let it through: its command)
+    t_rotor: [f64; MAX_UNITS],
+    /// Requested power per unit: what the motor would deliver of its request on its own limits,
+    /// so a share of the battery limit that a motor could not use is not lost.
+    p_req: [f64; MAX_UNITS],
+}
+
+impl Requests {
+    /// Adds the next unit, `unit`, with its wheel-side request `t_out`, commands it the request
+    /// on its own limits (`own`, all units; what stands unless the battery limits it) and returns
+    /// its requested power.
+    #[inline(always)]
+    fn command(&mut self, unit: &mut DriveUnit, t_out: f64, own: &OwnLimits, gear_lossy: bool) -> f64 {
+        let (n, w) = (self.n, unit.speed());
+        // the rotor torque that gives the wheel-side request through the transmission's losses;
+        // lossless t_out/i as t_out·(1/i) (eq. 5)
+        let t_r = if gear_lossy { unit.dl.rotor_torque_for(t_out, w) } else { t_out * unit.dl.inv_ratio() };
+        let t = motor::apply(t_r, w, own[n]);
+        let pw = t * w;
+        unit.cmd = t;
+        (self.t_rotor[n], self.p_req[n]) = (t_r, pw);
+        self.n = n + 1;
+        pw
+    }
+}
+
 impl Powertrain {
     /// Builds the layout of `p` (validated) with every unit in equilibrium with `wheel_speed`.
     pub fn new(p: &Params, wheel_speed: &[f64; 4]) -> Self {
@@ -138,6 +274,8 @@ impl Powertrain {
             unit_loss: [0.0; MAX_UNITS],
             loss_energy: 0.0,
             loss_at: None,
+            seg_h: [ts, ts],
+            own: [(0.0, 0.0); MAX_UNITS],
         };
         pt.refresh();
         pt
@@ -159,10 +297,17 @@ impl Powertrain {
     /// the present state when they changed: called before every step, so a parameter set
     /// between steps counts from the next segment on, in an instance and in one restored from
     /// its state alike.
+    #[inline(always)]
     pub fn update_scales(&mut self, p: &Params) {
-        if !self.lossy {
-            return;
+        if self.lossy {
+            self.update_lossy_scales(p);
         }
+    }
+
+    /// [`Powertrain::update_scales`] with loss maps.
+    // out of line: the report's lossless model never takes it
+    #[inline(never)]
+    fn update_lossy_scales(&mut self, p: &Params) {
         if !(self.losses[0].1.is_of(&p.front.motor) && self.losses[1].1.is_of(&p.rear.motor)) {
             self.losses[0].1 = LossScale::of(&p.front.motor);
             self.losses[1].1 = LossScale::of(&p.rear.motor);
@@ -224,9 +369,20 @@ impl Powertrain {
     /// `need` = (propulsion, regeneration magnitude), W: the caller only compares the result with
     /// these (the powertrain's own availability at the wheel speed): a side whose limit provably
     /// reaches its need returns a bound instead of the exact value, skipping the loss lookups.
+    #[inline(always)]
     pub fn wheel_power_limits(&self, p_discharge: f64, p_charge: f64, need: (f64, f64)) -> (f64, f64) {
+        if !self.has_losses() {
+            return (p_discharge, p_charge);
+        }
+        self.wheel_power_limits_lossy(p_discharge, p_charge, need)
+    }
+
+    /// [`Powertrain::wheel_power_limits`] with losses.
+    // out of line: the report's lossless model never takes it
+    #[inline(never)]
+    fn wheel_power_limits_lossy(&self, p_discharge: f64, p_charge: f64, need: (f64, f64)) -> (f64, f64) {
         let n: usize = self.axles.iter().map(Axle::n_motor).sum();
-        if !self.has_losses() || n == 0 || !p_discharge.is_finite() || !p_charge.is_finite() {
+        if n == 0 || !p_discharge.is_finite() || !p_charge.is_finite() {
             return (p_discharge, p_charge);
         }
         let share = 1.0 / n as f64;
@@ -278,8 +434,8 @@ impl Powertrain {
     /// Reads the tunable motor limits from `p` each tick; `derate` (positions F R FL FR RL RR)
     /// scales each motor's capability (fault injection).
     pub fn control(&mut self, p: &Params, req: &[f64; 4], derate: &[f64; 6], p_discharge: f64, p_charge: f64) {
-        let own = self.own_limits(p, derate);
-        self.control_with(p, &own, req, derate, p_discharge, p_charge);
+        self.limits_and_availability(p, derate);
+        self.control_with(p, req, derate, p_discharge, p_charge);
     }
 
     /// Each motor's own (motoring, generating) torque limits at its present speed, derated, in
@@ -287,168 +443,175 @@ impl Powertrain {
     /// tick use, computed once.
     pub fn own_limits(&self, p: &Params, derate: &[f64; 6]) -> OwnLimits {
         let mut own = [(0.0, 0.0); MAX_UNITS];
-        let mut n = 0;
-        for (a, axle) in self.axles.iter().enumerate() {
-            for (k, unit) in axle.units().iter().enumerate() {
-                let m = &derated(&axle_params(p, a).motor, derate[slot(axle, a, k)]);
-                own[n] = motor::limits(m, unit.speed(), m.p_max, m.p_max);
-                n += 1;
-            }
-        }
+        limits_into(&self.axles, self.driveline_lossy, p, derate, &mut own);
         own
     }
 
-    /// [`Powertrain::axle_availability`] from limits of [`Powertrain::own_limits`].
-    pub fn axle_availability_from(&self, own: &OwnLimits, axle: usize) -> (f64, f64) {
-        let first = if axle == 0 { 0 } else { self.axles[0].n_motor() };
-        let a = &self.axles[axle];
-        let unit = |k: usize| {
-            let u = &a.units()[k];
-            let (dl, w, (motoring, generating)) = (&u.dl, u.speed(), own[first + k]);
-            // what motor::apply gives for an unbounded request either way: forward torque is
-            // motoring when the rotor turns forward (or stands), backward torque when it turns
-            // backward; at the wheel after the transmission's losses
-            let forward = if w >= 0.0 { motoring } else { generating };
-            let backward = if w <= 0.0 { motoring } else { generating };
-            if self.driveline_lossy {
-                wheel_torques_through(dl, forward, backward, w)
-            } else {
-                (forward * dl.ratio, -backward * dl.ratio)
+    /// Both axles' [`Powertrain::axle_availability`] at the tick, keeping the
+    /// [`Powertrain::own_limits`] they come from for the tick's [`Powertrain::control_with`].
+    pub fn limits_and_availability(&mut self, p: &Params, derate: &[f64; 6]) -> AxleAvailability {
+        limits_into(&self.axles, self.driveline_lossy, p, derate, &mut self.own)
+    }
+
+    /// [`Powertrain::control`] with the tick's [`Powertrain::own_limits`] (kept by
+    /// [`Powertrain::limits_and_availability`]).
+    pub fn control_with(&mut self, p: &Params, req: &[f64; 4], derate: &[f64; 6], p_discharge: f64, p_charge: f64) {
+        let mut r = Requests::default();
+        // the motoring and the generating sums of the requested powers, in unit order
+        // ([`power_limit::sums`])
+        let (mut pos, mut neg) = (0.0, 0.0);
+        let mut add = |p: f64| {
+            if p > 0.0 {
+                pos += p;
+            } else if p < 0.0 {
+                neg += p;
             }
         };
-        match a {
-            Axle::Unpowered => (0.0, 0.0),
-            Axle::Single(_) => unit(0),
-            Axle::Dual(_) => {
-                let (l, r) = (unit(0), unit(1));
-                (2.0 * l.0.min(r.0), 2.0 * l.1.max(r.1))
-            }
-        }
-    }
-
-    /// The rotor torque that gives the wheel-side request `t_out` of `unit`, through its
-    /// transmission's losses.
-    fn rotor_torque_for(&self, unit: &DriveUnit, t_out: f64) -> f64 {
-        if self.driveline_lossy {
-            unit.dl.rotor_torque_for(t_out, unit.speed())
-        } else {
-            // t_out/i as t_out·(1/i) (eq. 5)
-            t_out * unit.dl.inv_ratio()
-        }
-    }
-
-    /// [`Powertrain::control`] with the tick's [`Powertrain::own_limits`].
-    pub fn control_with(
-        &mut self,
-        p: &Params,
-        own: &OwnLimits,
-        req: &[f64; 4],
-        derate: &[f64; 6],
-        p_discharge: f64,
-        p_charge: f64,
-    ) {
-        // Requested power per unit: what the motor would deliver of its request on its own
-        // limits, so a share of the battery limit that a motor could not use is not lost.
-        let mut p_req = [0.0; MAX_UNITS];
-        // per unit: the request at the rotor, and as the motor's own limits let it through
-        let mut t_rotor = [0.0; MAX_UNITS];
-        let mut t_req = [0.0; MAX_UNITS];
-        let mut n = 0;
-        for (a, axle) in self.axles.iter().enumerate() {
-            for (k, unit) in axle.units().iter().enumerate() {
-                t_rotor[n] = self.rotor_torque_for(unit, axle.unit_request(k, pair(req, a)));
-                t_req[n] = motor::apply(t_rotor[n], unit.speed(), own[n]);
-                p_req[n] = t_req[n] * unit.speed();
-                n += 1;
+        let (gear_lossy, own) = (self.driveline_lossy, &self.own);
+        for (a, axle) in self.axles.iter_mut().enumerate() {
+            let req = pair(req, a);
+            match axle {
+                Axle::Unpowered => {}
+                Axle::Single(u) => add(r.command(u, req[0] + req[1], own, gear_lossy)),
+                Axle::Dual([left, right]) => {
+                    add(r.command(left, req[0], own, gear_lossy));
+                    add(r.command(right, req[1], own, gear_lossy));
+                }
             }
         }
         let threshold = p.power_limit.threshold;
         if self.lossy {
-            // the battery's side: with the motor's and inverter's loss. The losses (≥ 0) can
-            // only raise the motoring sum, by at most each map's largest loss, and only lower the
-            // generating one: when the battery could not limit even so, they change nothing.
-            let (pos, neg) = power_limit::sums(&p_req[..n]);
-            let neg = -neg;
-            let most: f64 =
-                (0..2).map(|a| self.losses[a].0.max_loss_w(&self.losses[a].1) * self.axles[a].n_motor() as f64).sum();
-            if power_limit::could_limit(pos + most, neg, p_discharge, p_charge, threshold) {
-                let mut u = 0;
-                for (axle, (map, scale)) in self.axles.iter().zip(&self.losses) {
-                    for unit in axle.units() {
-                        p_req[u] += map.loss_w(scale, t_req[u], unit.speed());
-                        u += 1;
-                    }
-                }
-            }
+            (pos, neg) = self.with_motor_losses(&mut r.p_req, r.n, (pos, neg), p_discharge, p_charge, threshold);
         }
-        let (pos, neg) = power_limit::sums(&p_req[..n]);
-        if !power_limit::could_limit(pos, -neg, p_discharge, p_charge, threshold) {
-            // the battery limits nothing (what `arbitrate` would find): each motor on its own
-            // limits
-            let mut u = 0;
-            for axle in self.axles.iter_mut() {
-                for unit in axle.units_mut() {
-                    unit.cmd = t_req[u];
-                    u += 1;
-                }
-            }
-            return;
+        if power_limit::could_limit(pos, -neg, p_discharge, p_charge, threshold) {
+            self.share_battery(p, derate, (&r.p_req, &r.t_rotor), r.n, (pos, neg), p_discharge, p_charge, threshold);
         }
-        let lim = power_limit::arbitrate(&p_req, n, p_discharge, p_charge, threshold);
+    }
+
+    /// The battery's side of the requested powers `p_req` (their sums `sums`) with the motor's
+    /// and inverter's loss at the units' commands (their requests on their own limits), and its
+    /// sums. The losses (≥ 0) can only raise
+    /// the motoring sum, by at most each map's largest loss, and only lower the generating one:
+    /// when the battery could not limit even so, they change nothing.
+    // out of line: the report's lossless model never takes it
+    #[inline(never)]
+    #[allow(clippy::too_many_arguments)]
+    fn with_motor_losses(
+        &self,
+        p_req: &mut [f64; MAX_UNITS],
+        n: usize,
+        (pos, neg): (f64, f64),
+        p_discharge: f64,
+        p_charge: f64,
+        threshold: f64,
+    ) -> (f64, f64) {
+        let most: f64 =
+            (0..2).map(|a| self.losses[a].0.max_loss_w(&self.losses[a].1) * self.axles[a].n_motor() as f64).sum();
+        if !power_limit::could_limit(pos + most, -neg, p_discharge, p_charge, threshold) {
+            return (pos, neg);
+        }
         let mut u = 0;
-        for (a, axle) in self.axles.iter_mut().enumerate() {
-            let ap = axle_params(p, a);
-            let slots = [slot(axle, a, 0), slot(axle, a, 1)];
-            let (map, scale) = &self.losses[a];
-            for (k, unit) in axle.units_mut().iter_mut().enumerate() {
-                // unlimited shares (the battery does not bind): the torque on the own limits
-                if lim.motoring[u] == f64::INFINITY && lim.generating[u] == f64::INFINITY {
-                    unit.cmd = t_req[u];
-                    u += 1;
-                    continue;
-                }
-                let m = &derated(&ap.motor, derate[slots[k]]);
-                let w = unit.speed();
-                // a share that covers the motor's own power with any loss changes nothing
-                let covered =
-                    |map: &LossMap| lim.motoring[u] >= m.p_max + map.max_loss_w(scale) && lim.generating[u] >= m.p_max;
-                let (pm, pg) = if map.is_empty() || covered(map) {
-                    (lim.motoring[u], lim.generating[u])
-                } else {
-                    mechanical_shares(map, scale, w, lim.motoring[u], lim.generating[u])
-                };
-                // the battery's share only matters when it is below the motor's own power
-                unit.cmd = if pm < m.p_max || pg < m.p_max {
-                    motor::command(m, t_rotor[u], w, m.p_max.min(pm), m.p_max.min(pg))
-                } else {
-                    t_req[u]
-                };
+        for (axle, (map, scale)) in self.axles.iter().zip(&self.losses) {
+            for unit in axle.units() {
+                p_req[u] += map.loss_w(scale, unit.cmd, unit.speed());
                 u += 1;
+            }
+        }
+        power_limit::sums(&p_req[..n])
+    }
+
+    /// The motor commands where the battery may limit: its shares of the requested powers
+    /// `p_req` (their sums `sums`; report 3.4.3), each motor's command from its rotor-side
+    /// request `t_rotor` within its share, where the share is below the motor's own power. A
+    /// motor whose share does not bind keeps its command on its own limits.
+    #[allow(clippy::too_many_arguments)]
+    fn share_battery(
+        &mut self,
+        p: &Params,
+        derate: &[f64; 6],
+        (p_req, t_rotor): (&[f64; MAX_UNITS], &[f64; MAX_UNITS]),
+        n: usize,
+        sums: (f64, f64),
+        p_discharge: f64,
+        p_charge: f64,
+        threshold: f64,
+    ) {
+        let lim = power_limit::arbitrate_with_sums(p_req, n, sums, p_discharge, p_charge, threshold);
+        let shares = |u: usize| ((lim.motoring[u], lim.generating[u]), t_rotor[u]);
+        let mut u = 0;
+        for a in 0..2 {
+            let (m, losses) = (&axle_params(p, a).motor, &self.losses[a]);
+            match &mut self.axles[a] {
+                Axle::Unpowered => {}
+                Axle::Single(unit) => {
+                    command_within(unit, m, derate[SLOT_SINGLE[a]], losses, shares(u));
+                    u += 1;
+                }
+                Axle::Dual([l, r]) => {
+                    command_within(l, m, derate[SLOT_DUAL[a][0]], losses, shares(u));
+                    command_within(r, m, derate[SLOT_DUAL[a][1]], losses, shares(u + 1));
+                    u += 2;
+                }
             }
         }
     }
 
     /// Integrates all units over `h` seconds against the held wheel speeds.
     pub fn advance(&mut self, h: f64, wheel_speed: &[f64; 4]) {
+        let seg = self.segment(h);
         if self.has_losses() {
             return self.advance_lossy(h, wheel_speed);
         }
         let p0 = self.power_now;
-        for (a, axle) in self.axles.iter_mut().enumerate() {
+        // the battery power at the segment's end, T_EM · ω_m summed in unit order as
+        // [`Powertrain::refresh`] does
+        let mut p1 = -0.0;
+        for a in 0..2 {
             let w = pair(wheel_speed, a);
-            let ws = [axle.unit_wheel_speed(0, w), axle.unit_wheel_speed(1, w)];
-            for (k, unit) in axle.units_mut().iter_mut().enumerate() {
-                unit.advance(h, ws[k]);
+            match &mut self.axles[a] {
+                Axle::Unpowered => {}
+                Axle::Single(u) => {
+                    u.advance_lossless(seg, 0.5 * (w[0] + w[1]));
+                    p1 += u.torque() * u.speed();
+                }
+                Axle::Dual([l, r]) => {
+                    l.advance_lossless(seg, w[0]);
+                    p1 += l.torque() * l.speed();
+                    r.advance_lossless(seg, w[1]);
+                    p1 += r.torque() * r.speed();
+                }
             }
         }
-        self.integrate_power(h, p0);
+        self.power_now = p1;
+        self.integrate_power_from(h, p0);
+    }
+
+    /// Which discretization a segment of `h` seconds uses, rebuilding every unit's other one when
+    /// `h` is new.
+    fn segment(&mut self, h: f64) -> Segment {
+        if h == self.seg_h[0] {
+            return Segment::Tick;
+        }
+        if h != self.seg_h[1] {
+            for u in self.axles.iter_mut().flat_map(|a| a.units_mut()) {
+                u.rediscretize_other(h);
+            }
+            self.seg_h[1] = h;
+        }
+        Segment::Other
     }
 
     /// After the units have moved over `h` seconds: the state's power and losses, and the energy
     /// and the battery's charge from the power `p0` at the segment's start.
     fn integrate_power(&mut self, h: f64, p0: f64) {
-        // Trapezoidal: the power is bilinear in the state, the only non-exact quantity here.
         self.refresh();
+        self.integrate_power_from(h, p0);
+    }
+
+    /// [`Powertrain::integrate_power`] with the state's power and losses already refreshed.
+    #[inline(always)]
+    fn integrate_power_from(&mut self, h: f64, p0: f64) {
+        // Trapezoidal: the power is bilinear in the state, the only non-exact quantity here.
         let p1 = self.power_now;
         self.energy += 0.5 * (p0 + p1) * h;
         self.battery.advance(h, p0, p1);
@@ -499,7 +662,8 @@ impl Powertrain {
     /// symmetric (moving torque across would make a yaw moment nobody asked for), so that is what
     /// it can deliver.
     pub fn axle_availability(&self, p: &Params, axle: usize, derate: &[f64; 6]) -> (f64, f64) {
-        self.axle_availability_from(&self.own_limits(p, derate), axle)
+        let mut own = [(0.0, 0.0); MAX_UNITS];
+        limits_into(&self.axles, self.driveline_lossy, p, derate, &mut own)[axle]
     }
 
     /// Electrical power of all motors at the present state, W: T_EM · ω_m plus each motor's and
@@ -509,34 +673,58 @@ impl Powertrain {
         self.power_now
     }
 
+    /// The outputs of unit `u` in output slot `slot` at wheel speed `w`, its reaction on the body
+    /// added to `body`: its shaft torque, computed once for both.
+    #[inline(always)]
+    fn unit_outputs(&self, u: &DriveUnit, slot: usize, w: f64, out: &mut Outputs, body: &mut f64) -> f64 {
+        out.motor_torque[slot] = u.torque();
+        out.motor_speed[slot] = u.speed();
+        let t_s = u.shaft_torque(w);
+        *body += if self.driveline_lossy { u.body_torque_for(t_s) } else { u.body_torque_lossless(t_s) };
+        t_s
+    }
+
+    /// The motors' and inverters' losses into `out`, by unit.
+    // out of line: the report's lossless model never takes it
+    #[inline(never)]
+    fn loss_outputs(&self, out: &mut Outputs) {
+        out.motor_power_loss = [0.0; 6];
+        let mut n = 0;
+        for (a, axle) in self.axles.iter().enumerate() {
+            for k in 0..axle.n_motor() {
+                out.motor_power_loss[slot(axle, a, k)] = self.unit_loss[n];
+                n += 1;
+            }
+        }
+    }
+
     /// Writes every powertrain output for the current state and wheel speeds.
     pub fn outputs(&self, wheel_speed: &[f64; 4], out: &mut Outputs) {
         out.motor_torque = [0.0; 6];
         out.motor_speed = [0.0; 6];
         if self.lossy {
-            out.motor_power_loss = [0.0; 6];
+            self.loss_outputs(out);
         }
-        out.body_torque = 0.0;
-        let mut n = 0;
-        for (a, axle) in self.axles.iter().enumerate() {
+        // the units' reactions on the body, added in unit order
+        let mut body = 0.0;
+        for a in 0..2 {
             let w = pair(wheel_speed, a);
-            // each unit's shaft torque, once for its wheels and its reaction on the body
-            let mut t_shaft = [0.0; 2];
-            for (k, unit) in axle.units().iter().enumerate() {
-                let slot = slot(axle, a, k);
-                out.motor_torque[slot] = unit.torque();
-                out.motor_speed[slot] = unit.speed();
-                if self.lossy {
-                    out.motor_power_loss[slot] = self.unit_loss[n];
+            let t = match &self.axles[a] {
+                Axle::Unpowered => [0.0, 0.0],
+                Axle::Single(u) => {
+                    // the shaft is both half-shafts: half its torque to each wheel
+                    let t = 0.5 * self.unit_outputs(u, SLOT_SINGLE[a], 0.5 * (w[0] + w[1]), out, &mut body);
+                    [t, t]
                 }
-                n += 1;
-                t_shaft[k] = unit.shaft_torque(axle.unit_wheel_speed(k, w));
-                out.body_torque += unit.body_torque_for(t_shaft[k]);
-            }
-            let t = axle.wheel_torques(t_shaft);
+                Axle::Dual([l, r]) => {
+                    let t_l = self.unit_outputs(l, SLOT_DUAL[a][0], w[0], out, &mut body);
+                    [t_l, self.unit_outputs(r, SLOT_DUAL[a][1], w[1], out, &mut body)]
+                }
+            };
             out.wheel_torque[2 * a] = t[0];
             out.wheel_torque[2 * a + 1] = t[1];
         }
+        out.body_torque = body;
         out.battery_power = self.power_now;
         out.power_loss = self.loss_now(wheel_speed);
         out.battery_energy = self.energy;
