@@ -151,6 +151,20 @@ pub fn report_slip(omega_radps: f64, wheel_radius_m: f64, v_mps: f64, min_speed_
     }
 }
 
+/// [`wheel_slip`] and [`report_slip`] of one wheel [-], with the parts they share formed once
+/// (`ωR − v`, `max(|v|, min_speed_mps)`, which the bounded slip's denominator also takes the
+/// maximum with); the same values as the two functions.
+#[inline(always)]
+fn slips(omega_radps: f64, wheel_radius_m: f64, v_mps: f64, min_speed_mps: f64) -> (f64, f64) {
+    let v_wheel = omega_radps * wheel_radius_m;
+    let diff = v_wheel - v_mps;
+    let den_report = v_mps.abs().max(min_speed_mps);
+    // max(|ωR|, |v|, min) in either grouping (max is exact, and ignores a NaN in any position)
+    let den = v_wheel.abs().max(den_report);
+    let finite = |s: f64| if s.is_finite() { s } else { 0.0 };
+    (finite(diff / den), finite(diff / den_report))
+}
+
 /// Allowed slip [-] at accelerator `pedal` [0..1]:
 /// `Slip_threshold + SC.MaxSlipError · pedal`.
 pub fn allowed_slip(pedal: f64, params: &SlipControlParams) -> f64 {
@@ -398,8 +412,9 @@ impl SlipControl {
     ) -> SlipOutputs {
         let (w, v, rad, vmin) =
             (&inputs.wheel_speed_radps, &inputs.ref_speed_mps, inputs.wheel_radius_m, params.min_speed_mps);
-        let slip: [f64; 4] = std::array::from_fn(|i| wheel_slip(w[i], rad, v[i], vmin));
-        let slip_report: [f64; 4] = std::array::from_fn(|i| report_slip(w[i], rad, v[i], vmin));
+        let both: [(f64, f64); 4] = std::array::from_fn(|i| slips(w[i], rad, v[i], vmin));
+        let slip = both.map(|s| s.0);
+        let slip_report = both.map(|s| s.1);
         let mut out = SlipOutputs { slip, torque_nm: [SC_INACTIVE; 4], active: [false; 4], slip_report };
         if !params.sc_active {
             self.reset();
@@ -415,42 +430,62 @@ impl SlipControl {
         // fixed gains formed once
         let fixed = PdGains::new(1.0, params);
         let gains = |s: f64| if schedule { PdGains::new(checked_gain(s), params) } else { fixed };
+        // each wheel's gains formed here, so the wheels do not test the schedule again
+        let wheel_gains: [PdGains; 4] = if schedule { scale.map(gains) } else { [fixed; 4] };
         let dt = checked_dt(dt_s);
         let allowed = allowed_slip(inputs.pedal, params);
-        let req = &inputs.request_nm;
-        // a range loop, which the compiler unrolls: each axle's wheel indices are constants
-        #[allow(clippy::needless_range_loop)]
-        for axle in 0..2 {
-            let (l, r) = (2 * axle, 2 * axle + 1);
-            match n_motor[axle] {
-                0 => {
-                    self.pid[l].reset();
-                    self.pid[r].reset();
-                }
-                1 => {
-                    // one controller for the axle: the wheel with the larger slip of the
-                    // request's direction (max/min ignore a NaN), the mean request
-                    let request = 0.5 * (req[l] + req[r]);
-                    let applied = 0.5 * (inputs.applied_nm[l] + inputs.applied_nm[r]);
-                    let s = if request < 0.0 { slip[l].min(slip[r]) } else { slip[l].max(slip[r]) };
-                    let w = WheelSlip { slip: s, allowed, request_nm: request, applied_nm: applied };
-                    let (t, a) = wheel(&mut self.pid[l], &w, dt, params, &gains(scale[l].min(scale[r])));
-                    self.pid[r].reset();
-                    out.torque_nm[l] = t;
-                    out.torque_nm[r] = t;
-                    out.active[l] = a;
-                    out.active[r] = a;
-                }
-                _ => {
-                    for i in l..=r {
-                        let w =
-                            WheelSlip { slip: slip[i], allowed, request_nm: req[i], applied_nm: inputs.applied_nm[i] };
-                        (out.torque_nm[i], out.active[i]) = wheel(&mut self.pid[i], &w, dt, params, &gains(scale[i]));
-                    }
-                }
+        // each axle written out with constant wheel indices (no loop): the per-wheel values stay
+        // in registers and the outputs are formed in place
+        self.axle(0, n_motor[0], inputs, &slip, &scale, &wheel_gains, &gains, allowed, dt, params, &mut out);
+        self.axle(1, n_motor[1], inputs, &slip, &scale, &wheel_gains, &gains, allowed, dt, params, &mut out);
+        out
+    }
+
+    /// The controllers of one axle (0 front, 1 rear) with `n_motor` motors in a tick.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn axle(
+        &mut self,
+        axle: usize,
+        n_motor: u32,
+        inputs: &SlipInputs,
+        slip: &[f64; 4],
+        scale: &[f64; 4],
+        wheel_gains: &[PdGains; 4],
+        gains: &impl Fn(f64) -> PdGains,
+        allowed: f64,
+        dt: f64,
+        params: &SlipControlParams,
+        out: &mut SlipOutputs,
+    ) {
+        let (l, r) = (2 * axle, 2 * axle + 1);
+        let (req, app) = (&inputs.request_nm, &inputs.applied_nm);
+        match n_motor {
+            0 => {
+                self.pid[l].reset();
+                self.pid[r].reset();
+            }
+            1 => {
+                // one controller for the axle: the wheel with the larger slip of the
+                // request's direction (max/min ignore a NaN), the mean request
+                let request = 0.5 * (req[l] + req[r]);
+                let applied = 0.5 * (app[l] + app[r]);
+                let s = if request < 0.0 { slip[l].min(slip[r]) } else { slip[l].max(slip[r]) };
+                let w = WheelSlip { slip: s, allowed, request_nm: request, applied_nm: applied };
+                let (t, a) = wheel(&mut self.pid[l], &w, dt, params, &gains(scale[l].min(scale[r])));
+                self.pid[r].reset();
+                out.torque_nm[l] = t;
+                out.torque_nm[r] = t;
+                out.active[l] = a;
+                out.active[r] = a;
+            }
+            _ => {
+                let wl = WheelSlip { slip: slip[l], allowed, request_nm: req[l], applied_nm: app[l] };
+                (out.torque_nm[l], out.active[l]) = wheel(&mut self.pid[l], &wl, dt, params, &wheel_gains[l]);
+                let wr = WheelSlip { slip: slip[r], allowed, request_nm: req[r], applied_nm: app[r] };
+                (out.torque_nm[r], out.active[r]) = wheel(&mut self.pid[r], &wr, dt, params, &wheel_gains[r]);
             }
         }
-        out
     }
 }
 
@@ -938,6 +973,24 @@ mod tests {
         let out = sc.step(&inp, [2, 1], &p, DT);
         assert_eq!(out.torque_nm, [SC_INACTIVE; 4], "no traction slip: inactive");
         assert!(!sc.pids()[0].is_braking() && !sc.pids()[0].is_engaged());
+    }
+
+    /// The tick's shared computation of both slips gives each function's value, also at the
+    /// edges (standstill, signed zeros, infinities, NaN).
+    #[test]
+    fn both_slips_at_once_are_the_two_functions_bit_for_bit() {
+        let (nan, inf) = (f64::NAN, f64::INFINITY);
+        let speeds = [0.0, -0.0, 0.3, -0.3, 1.0, 7.5, -12.0, 40.0, 1e-300, inf, -inf, nan];
+        for omega in speeds.map(|s| s / R) {
+            for v in speeds {
+                for vmin in [1.0, 0.0, -0.0, 0.5, nan] {
+                    let (b, r) = slips(omega, R, v, vmin);
+                    let what = format!("ω {omega} v {v} min {vmin}");
+                    assert_eq!(b.to_bits(), wheel_slip(omega, R, v, vmin).to_bits(), "{what}");
+                    assert_eq!(r.to_bits(), report_slip(omega, R, v, vmin).to_bits(), "{what}");
+                }
+            }
+        }
     }
 
     /// The report's slip and the bounded one describe the same wheel: (ωR − v)/v against
