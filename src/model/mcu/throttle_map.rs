@@ -222,7 +222,7 @@ fn lerp_ab(a: f64, b: f64, t: f64) -> f64 {
 /// [`lerp_ab`] with its bounds `[min(a,b), max(a,b)]` already formed (a map cell's edge).
 fn lerp_ab_within(a: f64, b: f64, t: f64, [lo, hi]: [f64; 2]) -> f64 {
     let x = (1.0 - t) * a + t * b;
-    x.clamp(lo, hi)
+    within(x, lo, hi)
 }
 
 /// Interpolation exact at `t = 0`, `t = 1` and for `a == b`, never leaving
@@ -232,7 +232,19 @@ fn lerp_t(a: f64, b: f64, t: f64) -> f64 {
     if t >= 1.0 {
         return b;
     }
-    (a + t * (b - a)).clamp(a.min(b), a.max(b))
+    within(a + t * (b - a), a.min(b), a.max(b))
+}
+
+/// `x.clamp(lo, hi)` for bounds known to be ordered (a min and a max, or an axis' ends): the same
+/// comparisons, without `clamp`'s check of the bounds.
+#[inline(always)]
+fn within(x: f64, lo: f64, hi: f64) -> f64 {
+    let x = if x < lo { lo } else { x };
+    if x > hi {
+        hi
+    } else {
+        x
+    }
 }
 
 /// Splits `total` intervals over segments proportionally to their lengths
@@ -316,6 +328,8 @@ pub struct ThrottleMap {
     pedal: Vec<f64>,
     /// Speed nodes [km/h], 0..MaxSpeed, containing all speed breakpoints.
     speed_kmh: Vec<f64>,
+    /// The last speed node [km/h] (`MaxSpeed`).
+    speed_max_kmh: f64,
     /// `values[j * speed_kmh.len() + i]` = request at `pedal[j]`, `speed_kmh[i]`.
     values: Vec<f64>,
     /// per cell (j, i), row by row: its corners and the bounds of its two speed edges, so a
@@ -342,10 +356,57 @@ impl MapCell {
     }
 }
 
-/// The last cell indices of a lookup. Not part of the map's value: equal maps stay equal
-/// whatever was looked up.
+/// The cells of the last lookup (pedal, speed). Not part of the map's value: equal maps stay
+/// equal whatever was looked up.
 #[derive(Debug, Clone, Default)]
-struct Hint(std::cell::Cell<(usize, usize)>);
+struct Hint([std::cell::Cell<AxisCell>; 2]);
+
+/// One axis' cell `i` as a lookup in it needs it: the `x` it holds, `lo <= x < hi` (the bounds
+/// of [`locate`]'s hint test, open towards the axis' ends), and its start and width, so that
+/// a lookup in the same cell reads no axis node.
+#[derive(Debug, Clone, Copy)]
+struct AxisCell {
+    i: usize,
+    lo: f64,
+    hi: f64,
+    start: f64,
+    width: f64,
+}
+
+impl Default for AxisCell {
+    /// No cell: holds no `x` (NaN bounds compare false).
+    fn default() -> Self {
+        Self { i: 0, lo: f64::NAN, hi: f64::NAN, start: 0.0, width: 1.0 }
+    }
+}
+
+impl AxisCell {
+    /// Cell `i` (≤ len − 2) of `axis`.
+    fn of(axis: &[f64], i: usize) -> Self {
+        let last = axis.len() - 2;
+        Self {
+            i,
+            lo: if i == 0 { f64::NEG_INFINITY } else { axis[i] },
+            hi: if i == last { f64::INFINITY } else { axis[i + 1] },
+            start: axis[i],
+            width: axis[i + 1] - axis[i],
+        }
+    }
+
+    /// [`locate`] of `x` on `axis`: in the cell `hint` holds when `x` is still in it (the same
+    /// cell as the search's, and the same fraction: the same operations on the same nodes),
+    /// else the search's, which `hint` then keeps.
+    #[inline(always)]
+    fn locate(axis: &[f64], x: f64, hint: &std::cell::Cell<AxisCell>) -> (usize, f64) {
+        let c = hint.get();
+        if c.lo <= x && x < c.hi {
+            return (c.i, ((x - c.start) / c.width).clamp(0.0, 1.0));
+        }
+        let (i, t) = locate(axis, x, usize::MAX);
+        hint.set(AxisCell::of(axis, i));
+        (i, t)
+    }
+}
 
 impl PartialEq for Hint {
     fn eq(&self, _: &Self) -> bool {
@@ -418,7 +479,8 @@ impl ThrottleMap {
             .flat_map(|j| (0..n - 1).map(move |i| (j, i)))
             .map(|(j, i)| MapCell::new([at(j, i), at(j, i + 1), at(j + 1, i), at(j + 1, i + 1)]))
             .collect();
-        Ok(Self { pedal, speed_kmh, values, cells, hint: Hint::default() })
+        let speed_max_kmh = speed_kmh[speed_kmh.len() - 1];
+        Ok(Self { pedal, speed_kmh, speed_max_kmh, values, cells, hint: Hint::default() })
     }
 
     /// Acceleration request [-] (fraction of available torque) at `pedal`
@@ -428,12 +490,9 @@ impl ThrottleMap {
     #[inline(always)]
     pub fn lookup(&self, pedal: f64, speed_kmh: f64) -> f64 {
         let p = if pedal.is_nan() { 0.0 } else { pedal.clamp(0.0, 1.0) };
-        let v_max = self.speed_kmh[self.speed_kmh.len() - 1];
-        let v = if speed_kmh.is_nan() { 0.0 } else { speed_kmh.clamp(0.0, v_max) };
-        let (hj, hi) = self.hint.0.get();
-        let (j, tp) = locate(&self.pedal, p, hj);
-        let (i, tv) = locate(&self.speed_kmh, v, hi);
-        self.hint.0.set((j, i));
+        let v = if speed_kmh.is_nan() { 0.0 } else { within(speed_kmh, 0.0, self.speed_max_kmh) };
+        let (j, tp) = AxisCell::locate(&self.pedal, p, &self.hint.0[0]);
+        let (i, tv) = AxisCell::locate(&self.speed_kmh, v, &self.hint.0[1]);
         let MapCell { corners: c, bounds } = &self.cells[j * (self.speed_kmh.len() - 1) + i];
         let r0 = lerp_ab_within(c[0], c[1], tv, bounds[0]);
         let r1 = lerp_ab_within(c[2], c[3], tv, bounds[1]);
@@ -856,6 +915,23 @@ mod tests {
                 for h in 0..axis.len() + 1 {
                     let got = locate(axis, x, h);
                     assert!(got.0 == want.0 && got.1.to_bits() == want.1.to_bits(), "{axis:?} {x} {h}");
+                }
+            }
+        }
+        // the map's own hint, a cell kept with its bounds: from any kept cell, the search's
+        // cell and fraction
+        for axis in axes {
+            let (lo, hi) = (axis[0], axis[axis.len() - 1]);
+            let mut xs: Vec<f64> = axis.to_vec();
+            xs.extend((0..500).map(|_| rng.f(lo, hi)));
+            for x in xs {
+                let want = locate(axis, x, usize::MAX);
+                let kept = (0..axis.len() - 1).map(|i| AxisCell::of(axis, i));
+                for cell in kept.chain([AxisCell::default()]) {
+                    let hint = std::cell::Cell::new(cell);
+                    let got = AxisCell::locate(axis, x, &hint);
+                    assert!(got.0 == want.0 && got.1.to_bits() == want.1.to_bits(), "{axis:?} {x} {}", cell.i);
+                    assert_eq!(hint.get().i, want.0);
                 }
             }
         }
