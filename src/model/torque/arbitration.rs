@@ -99,9 +99,10 @@ pub fn smoothing_gain(dt_s: f64, tau_s: f64) -> f64 {
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Arbitration {
     y_nm: [f64; 4],
-    /// (dt, τ, τ_sc) the cached gains are for, and the gains (driver, slip control): the
-    /// parameters are tunable, the exponentials need not run every tick.
-    gains: Option<([f64; 3], [f64; 2])>,
+    /// (dt, τ, τ_sc) the cached gains are for, as bits (so that a NaN key never matches), and
+    /// the gains (driver, slip control): the parameters are tunable, the exponentials need not
+    /// run every tick.
+    gains: Option<([u64; 3], [f64; 2])>,
 }
 
 impl Arbitration {
@@ -139,10 +140,9 @@ impl Arbitration {
         dt_s: f64,
         params: &ArbitrationParams,
     ) -> [f64; 4] {
-        let key = [dt_s, params.tau_s, params.tau_sc_s];
+        let key = [dt_s.to_bits(), params.tau_s.to_bits(), params.tau_sc_s.to_bits()];
         let [a_dist, a_sc] = match self.gains {
-            // bitwise, so that a NaN key never matches
-            Some((k, g)) if k.map(f64::to_bits) == key.map(f64::to_bits) => g,
+            Some((k, g)) if k == key => g,
             _ => {
                 let g = [smoothing_gain(dt_s, params.tau_s), smoothing_gain(dt_s, params.tau_sc_s)];
                 self.gains = Some((key, g));

@@ -92,6 +92,8 @@ pub struct BodyMotion {
 /// Reference ground speed [m/s] of each wheel (FL, FR, RL, RR) along its heading.
 /// No allocation; NaN geometry or motion gives NaN speeds only where it enters (the slip then
 /// counts as 0, see `slip_control::wheel_slip`).
+// inlined into the model's tick
+#[inline(always)]
 pub fn reference_speeds(mode: RefSpeedMode, m: &BodyMotion, g: &Geometry) -> [f64; 4] {
     let vx = m.vx_mps;
     if mode == RefSpeedMode::Report {
@@ -103,7 +105,6 @@ pub fn reference_speeds(mode: RefSpeedMode, m: &BodyMotion, g: &Geometry) -> [f6
     let ratio = if g.steering_ratio > 0.0 { g.steering_ratio } else { 1.0 };
     let dmax = g.max_steering_angle_rad.abs();
     let delta = (m.steering_wheel_angle_rad / ratio).clamp(-dmax, dmax);
-    let (sin_d, cos_d) = delta.sin_cos();
     let (r, vy) = match mode {
         RefSpeedMode::Kinematic if l > 0.0 => {
             let r = vx * delta.tan() / l;
@@ -113,9 +114,26 @@ pub fn reference_speeds(mode: RefSpeedMode, m: &BodyMotion, g: &Geometry) -> [f6
         _ => (m.yaw_rate_radps, m.vy_mps),
     };
     let half = 0.5 * g.track_m;
-    let front = |y: f64| (vx - r * y) * cos_d + (vy + r * lf) * sin_d;
-    let rear = |y: f64| vx - r * y;
-    [front(half), front(-half), rear(half), rear(-half)]
+    // u_i (also the rear wheels' reference) and w at the front axle
+    let u = |y: f64| vx - r * y;
+    let w = vy + r * lf;
+    let [fl, fr] = if w == 0.0 {
+        // No lateral speed at the front axle (no yaw rate and no vy, as from a host that leaves
+        // them unconnected): w·sin δ is ±0, which leaves a nonzero u·cos δ as it is, so sin δ is
+        // needed only where that is 0 (whose sign the sum decides) or NaN.
+        let cos_d = delta.cos();
+        let along = [u(half) * cos_d, u(-half) * cos_d];
+        if along.iter().all(|a| a.abs() > 0.0) {
+            along
+        } else {
+            let sin_d = delta.sin();
+            along.map(|a| a + w * sin_d)
+        }
+    } else {
+        let (sin_d, cos_d) = delta.sin_cos();
+        [u(half) * cos_d + w * sin_d, u(-half) * cos_d + w * sin_d]
+    };
+    [fl, fr, u(half), u(-half)]
 }
 
 #[cfg(test)]
@@ -204,6 +222,35 @@ mod tests {
         let k = reference_speeds(RefSpeedMode::Kinematic, &back, &g);
         for i in 0..4 {
             assert!((k[i] + f[i]).abs() < 1e-9, "{k:?} {f:?}");
+        }
+    }
+
+    /// Without lateral speed at the front axle the front references skip sin δ: the same bits as
+    /// `u·cos δ + w·sin δ`, also at standstill (signed zeros) and with NaN.
+    #[test]
+    fn without_lateral_speed_the_front_references_are_the_full_formula() {
+        let g = geometry();
+        let full = |m: &BodyMotion| {
+            let (l, lr) = (g.wheelbase_m, g.wheelbase_m * g.mass_f2r);
+            let dmax = g.max_steering_angle_rad.abs();
+            let delta = (m.steering_wheel_angle_rad / g.steering_ratio).clamp(-dmax, dmax);
+            let (sin_d, cos_d) = delta.sin_cos();
+            let (r, half) = (m.yaw_rate_radps, 0.5 * g.track_m);
+            let front = |y: f64| (m.vx_mps - r * y) * cos_d + (m.vy_mps + r * (l - lr)) * sin_d;
+            [front(half), front(-half)]
+        };
+        let (nan, inf) = (f64::NAN, f64::INFINITY);
+        for vx in [20.0, -3.0, 0.0, -0.0, 1e-310, inf, nan] {
+            for swa in [0.0, -0.0, 0.3, -1.2, 9.0, -9.0, nan] {
+                for (yaw, vy) in [(0.0, 0.0), (-0.0, -0.0), (0.0, -0.0), (0.2, 0.0), (0.0, 0.5)] {
+                    let m = BodyMotion { vx_mps: vx, vy_mps: vy, yaw_rate_radps: yaw, steering_wheel_angle_rad: swa };
+                    let got = reference_speeds(RefSpeedMode::Measured, &m, &g);
+                    let want = full(&m);
+                    for i in 0..2 {
+                        assert_eq!(got[i].to_bits(), want[i].to_bits(), "{m:?} wheel {i}: {got:?} {want:?}");
+                    }
+                }
+            }
         }
     }
 
