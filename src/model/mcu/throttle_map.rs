@@ -232,7 +232,16 @@ fn lerp_t(a: f64, b: f64, t: f64) -> f64 {
     if t >= 1.0 {
         return b;
     }
-    within(a + t * (b - a), a.min(b), a.max(b))
+    // the bounds as plain compares unless a or b is NaN (f64::min and max ignore it); the sign
+    // of a zero bound does not matter: between a zero a and b the value is a zero itself
+    let (lo, hi) = if a.is_nan() || b.is_nan() {
+        (a.min(b), a.max(b))
+    } else if a < b {
+        (a, b)
+    } else {
+        (b, a)
+    };
+    within(a + t * (b - a), lo, hi)
 }
 
 /// `x.clamp(lo, hi)` for bounds known to be ordered (a min and a max, or an axis' ends): the same
@@ -943,6 +952,24 @@ mod tests {
         let b: Vec<u64> = pts.iter().rev().map(|(p, v)| fresh.lookup(*p, *v).to_bits()).collect();
         assert!(a.iter().eq(b.iter().rev()));
         assert_eq!(m, fresh);
+    }
+
+    /// The interpolations' bounds as compares are `clamp` between `f64::min` and `max`, bit for
+    /// bit (signed zeros, NaN and infinities included; not both ends NaN, where `clamp` panics).
+    #[test]
+    fn interpolation_bounds_as_compares_are_min_and_max() {
+        let (nan, inf) = (f64::NAN, f64::INFINITY);
+        let xs = [0.0, -0.0, 0.25, -0.3, 1.0, 7.0, -1e-300, inf, -inf, nan];
+        for a in xs {
+            for b in xs.into_iter().filter(|b| !(a.is_nan() && b.is_nan())) {
+                for t in [0.0, -0.0, 0.3, 0.999, 1.0, 1.5, -0.5, nan] {
+                    let want = if t >= 1.0 { b } else { (a + t * (b - a)).clamp(a.min(b), a.max(b)) };
+                    assert_eq!(lerp_t(a, b, t).to_bits(), want.to_bits(), "{a} {b} {t}");
+                    let want = ((1.0 - t) * a + t * b).clamp(a.min(b), a.max(b));
+                    assert_eq!(lerp_ab(a, b, t).to_bits(), want.to_bits(), "{a} {b} {t}");
+                }
+            }
+        }
     }
 
     #[test]

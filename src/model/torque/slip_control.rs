@@ -158,9 +158,15 @@ pub fn report_slip(omega_radps: f64, wheel_radius_m: f64, v_mps: f64, min_speed_
 fn slips(omega_radps: f64, wheel_radius_m: f64, v_mps: f64, min_speed_mps: f64) -> (f64, f64) {
     let v_wheel = omega_radps * wheel_radius_m;
     let diff = v_wheel - v_mps;
-    let den_report = v_mps.abs().max(min_speed_mps);
+    // The maxima as plain compares (one instruction each, where f64::max also handles a NaN
+    // in its second operand): a NaN floor counts as −∞ (max ignores it), so the second operand
+    // is never NaN; only for a NaN v, whose slips are 0 anyway, do the results differ. The
+    // sign of a zero denominator does not matter either: the slip is then not finite, so 0.
+    let floor = if min_speed_mps.is_nan() { f64::NEG_INFINITY } else { min_speed_mps };
+    let larger = |a: f64, b: f64| if a > b { a } else { b };
+    let den_report = larger(v_mps.abs(), floor);
     // max(|ωR|, |v|, min) in either grouping (max is exact, and ignores a NaN in any position)
-    let den = v_wheel.abs().max(den_report);
+    let den = larger(v_wheel.abs(), den_report);
     let finite = |s: f64| if s.is_finite() { s } else { 0.0 };
     (finite(diff / den), finite(diff / den_report))
 }
@@ -983,7 +989,7 @@ mod tests {
         let speeds = [0.0, -0.0, 0.3, -0.3, 1.0, 7.5, -12.0, 40.0, 1e-300, inf, -inf, nan];
         for omega in speeds.map(|s| s / R) {
             for v in speeds {
-                for vmin in [1.0, 0.0, -0.0, 0.5, nan] {
+                for vmin in [1.0, 0.0, -0.0, 0.5, -1.0, inf, nan] {
                     let (b, r) = slips(omega, R, v, vmin);
                     let what = format!("ω {omega} v {v} min {vmin}");
                     assert_eq!(b.to_bits(), wheel_slip(omega, R, v, vmin).to_bits(), "{what}");

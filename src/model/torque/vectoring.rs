@@ -172,7 +172,14 @@ pub fn vectoring_bias(swa_rad: f64, vx_mps: f64, scale: &VectoringScale, params:
     };
 
     let v_kmh = vx_mps * KMH_PER_MPS;
-    let v_kmh = if v_kmh.is_nan() { 0.0 } else { v_kmh.min(v_max) };
+    // `min(v_max)` as a compare: neither is NaN here (v_max is usable)
+    let v_kmh = if v_kmh.is_nan() {
+        0.0
+    } else if v_kmh < v_max {
+        v_kmh
+    } else {
+        v_max
+    };
     // One-sided dead zone 0..band; reversing (v < 0) stays in the band.
     let v_eff = (v_kmh - params.speed_dead_band_kmh).max(0.0);
 
