@@ -189,14 +189,18 @@ impl Model {
         let mut demand = blended.demand_nm;
         let mut f2r = torque_split(demand, rear_prop, rear_regen, n_motor[0], n_motor[1], &p.split);
         let both = n_motor[0] > 0 && n_motor[1] > 0;
-        let (af, ar) = if demand >= 0.0 { (front_prop, rear_prop) } else { (front_regen, rear_regen) };
+        // each axle's availability of the demand's sign, formed only where a split needs it
+        let axles = |demand: f64| if demand >= 0.0 { (front_prop, rear_prop) } else { (front_regen, rear_regen) };
         if both && demand < 0.0 && p.split.dynamic_split_active && p.split.regen_by_load {
+            let (af, ar) = axles(demand);
             let by_load = regen_split_by_load(demand, af, ar, &load);
             f2r = deliverable(&mut demand, by_load);
         } else if both && p.split.passive_overflow && !p.split.dynamic_split_active {
+            let (af, ar) = axles(demand);
             let overflow = degraded_split(demand, f2r, af, ar);
             f2r = deliverable(&mut demand, overflow);
         } else if both && inp.derate.iter().any(|d| *d < 1.0) {
+            let (af, ar) = axles(demand);
             f2r = degraded_split(demand, f2r, af, ar);
         }
         out.torque_demand = demand;
