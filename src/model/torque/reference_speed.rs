@@ -104,7 +104,7 @@ pub fn reference_speeds(mode: RefSpeedMode, m: &BodyMotion, g: &Geometry) -> [f6
     let lf = l - lr;
     let ratio = if g.steering_ratio > 0.0 { g.steering_ratio } else { 1.0 };
     let dmax = g.max_steering_angle_rad.abs();
-    let delta = (m.steering_wheel_angle_rad / ratio).clamp(-dmax, dmax);
+    let delta = super::clamp_ordered(m.steering_wheel_angle_rad / ratio, -dmax, dmax);
     let (r, vy) = match mode {
         RefSpeedMode::Kinematic if l > 0.0 => {
             let r = vx * delta.tan() / l;

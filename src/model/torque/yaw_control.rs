@@ -81,7 +81,7 @@ pub fn reference_yaw_rate(vx_mps: f64, delta_rad: f64, wheelbase_m: f64, p: &Yaw
     let r = vx_mps * delta_rad / (wheelbase_m + p.understeer_gradient * vx_mps * vx_mps);
     let limit = p.mu_max * G / vx_mps.abs().max(0.1);
     if r.is_finite() {
-        YawReference { rate: r.clamp(-limit, limit), at_limit: r.abs() > limit }
+        YawReference { rate: super::clamp_ordered(r, -limit, limit), at_limit: r.abs() > limit }
     } else {
         YawReference::default()
     }
