@@ -777,7 +777,9 @@ fn rust_code(vars: &[Resolved], guid: &str) -> String {
                 Some((array, k)) => format!("core::mem::offset_of!(Vars, {array}) + {k} * F64"),
                 None => format!("core::mem::offset_of!(Vars, {})", r.v.rust),
             };
-            format!("RealSlot {{ lo: {lo:?}, hi: {hi:?}, field: {field}, index: {i} }}")
+            let array = r.v.rust.split('[').next().unwrap_or_default();
+            let deferred = DEFERRED_OUTPUTS.contains(&array);
+            format!("RealSlot {{ lo: {lo:?}, hi: {hi:?}, field: {field}, index: {i}, deferred: {deferred} }}")
         })
         .collect();
     let _ = writeln!(s, "const F64: usize = core::mem::size_of::<f64>();");
@@ -869,6 +871,25 @@ fn rust_code(vars: &[Resolved], guid: &str) -> String {
     let _ = writeln!(s, "}}");
     s
 }
+
+/// The outputs `Model::refresh_detail_outputs` writes, which the FMI layer computes only when one
+/// of them is read (`RealSlot::deferred`); `deferred_outputs_are_the_detail_refresh` checks the
+/// list against what that function writes.
+const DEFERRED_OUTPUTS: [&str; 13] = [
+    "outputs.motor_torque",
+    "outputs.motor_speed",
+    "outputs.motor_power_loss",
+    "outputs.power_loss",
+    "outputs.loss_energy",
+    "outputs.battery_power",
+    "outputs.battery_energy",
+    "outputs.battery_soc",
+    "outputs.battery_voltage",
+    "outputs.battery_current",
+    "outputs.battery_power_loss",
+    "outputs.battery_discharge_limit",
+    "outputs.battery_charge_limit",
+];
 
 fn cap(s: &str) -> String {
     let mut c = s.chars();

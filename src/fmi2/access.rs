@@ -58,14 +58,39 @@ impl Instance {
         if self.outputs_dirty {
             if let Some(m) = self.model.as_mut() {
                 m.refresh_outputs();
+                self.details_dirty = false;
             }
             self.outputs_dirty = false;
         }
         Ok(())
     }
 
+    // inlined into fmi2GetReal, as it was before the deferred outputs' slow path
+    #[inline(always)]
     pub fn get_real(&mut self, vrs: &[Fmi2ValueReference], out: &mut [f64]) -> R {
         self.prepare_get("fmi2GetReal")?;
+        // a deferred output while they are older than the state: the slow path, which refreshes
+        // them first (only a model has them: before initialization every output is current)
+        let stale = self.details_dirty && self.model.is_some();
+        let vars = self.model.as_ref().map_or(&self.vars, |m| &m.vars);
+        for (&vr, o) in vrs.iter().zip(out.iter_mut()) {
+            match g::REAL_SLOT.get(vr as usize) {
+                Some(slot) if !(stale && slot.deferred) => *o = read_real(vars, slot),
+                Some(_) => return self.get_real_refreshed(vrs, out),
+                None => return Err(self.unknown_real(vr)),
+            }
+        }
+        Ok(FMI2_OK)
+    }
+
+    /// [`Instance::get_real`] after refreshing the deferred outputs (the call read one of them).
+    // out of line: a host reading only the drive outputs never takes it
+    #[inline(never)]
+    fn get_real_refreshed(&mut self, vrs: &[Fmi2ValueReference], out: &mut [f64]) -> R {
+        if let Some(m) = self.model.as_mut() {
+            m.refresh_detail_outputs();
+        }
+        self.details_dirty = false;
         let vars = self.model.as_ref().map_or(&self.vars, |m| &m.vars);
         for (&vr, o) in vrs.iter().zip(out.iter_mut()) {
             match g::REAL_SLOT.get(vr as usize) {
@@ -333,5 +358,51 @@ mod tests {
         let n = VARIABLES.iter().filter(|i| i.ty == VarType::Real).count();
         assert_eq!(g::REAL_SLOT.len(), n);
         assert_eq!(g::get_real_vr(&v, n as u32), None);
+    }
+    /// A step that leaves the deferred outputs (Model::do_step_deferred) has every other output
+    /// as the full step has it, bit for bit, and refreshing the deferred ones then gives every
+    /// output of the full step: the `deferred` flags are exactly what Model::refresh_detail_outputs
+    /// writes. Every shipped layout, the loss maps and external torque requests included.
+    #[test]
+    fn deferred_outputs_are_the_detail_refresh() {
+        for layout in ["rwd.toml", "fwd.toml", "awd_1x1.toml", "awd_2x2.toml", "trimotor_1f2r.toml", "losses.toml"] {
+            for external in [false, true] {
+                let mut v = crate::fmu::params::shipped(layout).unwrap();
+                crate::fmu::loss_map::load(&mut v, None).unwrap();
+                v.params.battery.current_max_discharge_a = 300.0;
+                v.inputs.external_request = external;
+                v.inputs.torque_request = [150.0, 160.0, 300.0, 280.0];
+                v.inputs.gas_pedal = 0.6;
+                v.inputs.vx = 12.0;
+                v.inputs.wheel_speed = [35.0, 36.0, 37.0, 36.5];
+                let mut full = crate::model::Model::new(v, 0.0).unwrap();
+                let mut deferred = full.clone();
+                for n in 0..300 {
+                    let w = 35.0 + 0.02 * n as f64;
+                    full.vars.inputs.wheel_speed = [w, w + 0.5, w + 1.0, w + 0.2];
+                    deferred.vars.inputs.wheel_speed = full.vars.inputs.wheel_speed;
+                    let t = full.time();
+                    full.do_step(t, 1e-3).unwrap();
+                    deferred.do_step_deferred(t, 1e-3).unwrap();
+                    for (vr, slot) in g::REAL_SLOT.iter().enumerate() {
+                        let (a, b) = (read_real(&full.vars, slot), read_real(&deferred.vars, slot));
+                        if !slot.deferred {
+                            assert_eq!(a.to_bits(), b.to_bits(), "{layout} vr {vr} {}", VARIABLES[slot.index].name);
+                        }
+                    }
+                    if n % 7 == 0 {
+                        deferred.refresh_detail_outputs();
+                        for (vr, slot) in g::REAL_SLOT.iter().enumerate() {
+                            let (a, b) = (read_real(&full.vars, slot), read_real(&deferred.vars, slot));
+                            assert_eq!(a.to_bits(), b.to_bits(), "{layout} vr {vr} {}", VARIABLES[slot.index].name);
+                        }
+                    }
+                }
+            }
+        }
+        // the flags name outputs only
+        for slot in g::REAL_SLOT.iter().filter(|s| s.deferred) {
+            assert_eq!(VARIABLES[slot.index].causality, Causality::Output, "{}", VARIABLES[slot.index].name);
+        }
     }
 }

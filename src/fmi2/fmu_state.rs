@@ -53,6 +53,7 @@ impl Instance {
                 self.state = st;
                 self.start_time = start;
                 self.outputs_dirty = dirty;
+                self.details_dirty = true;
                 for (i, (set, warned)) in flags.iter().enumerate() {
                     self.host_set[i] = *set;
                     self.warned.set(i, *warned);

@@ -39,6 +39,9 @@ pub struct Instance {
     pub(super) strings_c: Vec<CString>,
     /// outputs must be recomputed from new inputs before the next get
     pub(super) outputs_dirty: bool,
+    /// the deferred outputs (`RealSlot::deferred`) may be older than the state: recomputed when
+    /// one of them is read
+    pub(super) details_dirty: bool,
     /// an out-of-range warning was logged for this input and no valid value came since:
     /// a host that sets the same bad value at 1 kHz gets one line, not a thousand a second
     pub(super) warned: Warned,
@@ -108,6 +111,7 @@ impl Instance {
             model: None,
             start_time: 0.0,
             outputs_dirty: false,
+            details_dirty: true,
             warned: Warned::NONE,
         }
     }
@@ -207,6 +211,7 @@ impl Instance {
         self.start_time = 0.0;
         self.strings_c = strings_of(&self.vars);
         self.outputs_dirty = false;
+        self.details_dirty = true;
         self.warned = Warned::NONE;
         self.state = State::Instantiated;
         Ok(FMI2_OK)
@@ -216,9 +221,10 @@ impl Instance {
         let Some(m) = self.model.as_mut() else {
             return Err(self.error(format_args!("fmi2DoStep: the model is not initialized")));
         };
-        match m.do_step(t, h) {
+        match m.do_step_deferred(t, h) {
             Ok(()) => {
                 self.outputs_dirty = false;
+                self.details_dirty = true;
                 Ok(FMI2_OK)
             }
             Err(e) => Err(self.error(format_args!("fmi2DoStep: {e}; nothing was done"))),

@@ -39,6 +39,8 @@ pub struct RealSlot {
     pub field: usize,
     /// Its index in `VARIABLES`.
     pub index: usize,
+    /// An output `Model::refresh_detail_outputs` writes: computed when read, not at every step.
+    pub deferred: bool,
 }
 
 /// Metadata of one variable, as declared in modelDescription.xml.

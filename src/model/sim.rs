@@ -117,8 +117,22 @@ impl Model {
     /// Recomputes the outputs from the state and the current inputs (the wheel drive torques
     /// depend directly on the wheel speeds through the shaft damping). No allocation.
     pub fn refresh_outputs(&mut self) {
+        self.refresh_drive_outputs();
+        self.refresh_detail_outputs();
+    }
+
+    /// The part of [`Model::refresh_outputs`] a host reads every step: the wheel drive torques
+    /// and the reaction torque on the body.
+    pub fn refresh_drive_outputs(&mut self) {
+        self.powertrain.drive_outputs(&self.vars.inputs.wheel_speed, &mut self.vars.outputs);
+    }
+
+    /// The rest of [`Model::refresh_outputs`]: the motors', the battery's (with its power limits
+    /// in force), the losses and the energies. The FMI layer computes them only when one of them
+    /// is read (the table's `deferred` outputs).
+    pub fn refresh_detail_outputs(&mut self) {
         let (inp, out) = (&self.vars.inputs, &mut self.vars.outputs);
-        self.powertrain.outputs(&inp.wheel_speed, out);
+        self.powertrain.detail_outputs(&inp.wheel_speed, out);
         (out.battery_discharge_limit, out.battery_charge_limit) =
             self.powertrain.battery.power_limits(&self.vars.params.battery, inp.p_discharge, inp.p_charge);
     }
@@ -284,8 +298,25 @@ impl Model {
         self.t0 + n as i64 as f64 * self.vars.params.ts_control
     }
 
-    /// Advances from `t` (must be the FMU's time) by `h`. No allocation.
+    /// Advances from `t` (must be the FMU's time) by `h`, then refreshes every output. No
+    /// allocation.
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<(), StepError> {
+        self.advance_state(t, h)?;
+        self.refresh_outputs();
+        Ok(())
+    }
+
+    /// [`Model::do_step`] refreshing only the drive outputs ([`Model::refresh_drive_outputs`]):
+    /// the others are left to [`Model::refresh_detail_outputs`].
+    pub fn do_step_deferred(&mut self, t: f64, h: f64) -> Result<(), StepError> {
+        self.advance_state(t, h)?;
+        self.refresh_drive_outputs();
+        Ok(())
+    }
+
+    /// The state from `t` to `t + h`, the outputs as they were.
+    #[inline(always)]
+    fn advance_state(&mut self, t: f64, h: f64) -> Result<(), StepError> {
         // > 0 and finite (h·0 is NaN for an infinite h; NaN fails both compares): two float
         // operations, where `h.is_finite()` or `h < ∞` would become a float-class test on the bits
         if !(h > 0.0 && h * 0.0 == 0.0) {
@@ -333,7 +364,6 @@ impl Model {
         // snap to the grid when the step ends on it, so time is never accumulated
         let grid = tick_time;
         self.t = if (grid - t_end).abs() <= eps { grid } else { t_end };
-        self.refresh_outputs();
         Ok(())
     }
 }

@@ -673,12 +673,9 @@ impl Powertrain {
         self.power_now
     }
 
-    /// The outputs of unit `u` in output slot `slot` at wheel speed `w`, its reaction on the body
-    /// added to `body`: its shaft torque, computed once for both.
+    /// The shaft torque of unit `u` at wheel speed `w`, its reaction on the body added to `body`.
     #[inline(always)]
-    fn unit_outputs(&self, u: &DriveUnit, slot: usize, w: f64, out: &mut Outputs, body: &mut f64) -> f64 {
-        out.motor_torque[slot] = u.torque();
-        out.motor_speed[slot] = u.speed();
+    fn unit_drive(&self, u: &DriveUnit, w: f64, body: &mut f64) -> f64 {
         let t_s = u.shaft_torque(w);
         *body += if self.driveline_lossy { u.body_torque_for(t_s) } else { u.body_torque_lossless(t_s) };
         t_s
@@ -700,11 +697,13 @@ impl Powertrain {
 
     /// Writes every powertrain output for the current state and wheel speeds.
     pub fn outputs(&self, wheel_speed: &[f64; 4], out: &mut Outputs) {
-        out.motor_torque = [0.0; 6];
-        out.motor_speed = [0.0; 6];
-        if self.lossy {
-            self.loss_outputs(out);
-        }
+        self.drive_outputs(wheel_speed, out);
+        self.detail_outputs(wheel_speed, out);
+    }
+
+    /// The wheel drive torques and the reaction torque on the body for the current state and
+    /// wheel speeds: the outputs a host reads every step (the rest: [`Powertrain::detail_outputs`]).
+    pub fn drive_outputs(&self, wheel_speed: &[f64; 4], out: &mut Outputs) {
         // the units' reactions on the body, added in unit order
         let mut body = 0.0;
         for a in 0..2 {
@@ -713,18 +712,43 @@ impl Powertrain {
                 Axle::Unpowered => [0.0, 0.0],
                 Axle::Single(u) => {
                     // the shaft is both half-shafts: half its torque to each wheel
-                    let t = 0.5 * self.unit_outputs(u, SLOT_SINGLE[a], 0.5 * (w[0] + w[1]), out, &mut body);
+                    let t = 0.5 * self.unit_drive(u, 0.5 * (w[0] + w[1]), &mut body);
                     [t, t]
                 }
                 Axle::Dual([l, r]) => {
-                    let t_l = self.unit_outputs(l, SLOT_DUAL[a][0], w[0], out, &mut body);
-                    [t_l, self.unit_outputs(r, SLOT_DUAL[a][1], w[1], out, &mut body)]
+                    let t_l = self.unit_drive(l, w[0], &mut body);
+                    [t_l, self.unit_drive(r, w[1], &mut body)]
                 }
             };
             out.wheel_torque[2 * a] = t[0];
             out.wheel_torque[2 * a + 1] = t[1];
         }
         out.body_torque = body;
+    }
+
+    /// Every other powertrain output for the current state and wheel speeds: the motors' torques,
+    /// speeds and losses, the battery's power, terminal quantities and state of charge, the
+    /// losses and the energies.
+    pub fn detail_outputs(&self, wheel_speed: &[f64; 4], out: &mut Outputs) {
+        out.motor_torque = [0.0; 6];
+        out.motor_speed = [0.0; 6];
+        if self.lossy {
+            self.loss_outputs(out);
+        }
+        for a in 0..2 {
+            let mut unit = |u: &DriveUnit, slot: usize| {
+                out.motor_torque[slot] = u.torque();
+                out.motor_speed[slot] = u.speed();
+            };
+            match &self.axles[a] {
+                Axle::Unpowered => {}
+                Axle::Single(u) => unit(u, SLOT_SINGLE[a]),
+                Axle::Dual([l, r]) => {
+                    unit(l, SLOT_DUAL[a][0]);
+                    unit(r, SLOT_DUAL[a][1]);
+                }
+            }
+        }
         out.battery_power = self.power_now;
         out.power_loss = self.loss_now(wheel_speed);
         out.battery_energy = self.energy;
