@@ -73,17 +73,19 @@ impl Instance {
         // them first (only a model has them: before initialization every output is current)
         let stale = self.details_dirty && self.model.is_some();
         let vars = self.model.as_ref().map_or(&self.vars, |m| &m.vars);
-        for (&vr, o) in vrs.iter().zip(out.iter_mut()) {
+        for (i, (&vr, o)) in vrs.iter().zip(out.iter_mut()).enumerate() {
             match g::REAL_SLOT.get(vr as usize) {
                 Some(slot) if !(stale && slot.deferred) => *o = read_real(vars, slot),
-                Some(_) => return self.get_real_refreshed(vrs, out),
+                // the values read so far stay as they are: the refresh does not change them
+                Some(_) => return self.get_real_refreshed(&vrs[i..], &mut out[i..]),
                 None => return Err(self.unknown_real(vr)),
             }
         }
         Ok(FMI2_OK)
     }
 
-    /// [`Instance::get_real`] after refreshing the deferred outputs (the call read one of them).
+    /// The rest of an [`Instance::get_real`] (from its first deferred output on), after
+    /// refreshing the deferred outputs.
     // out of line: a host reading only the drive outputs never takes it
     #[inline(never)]
     fn get_real_refreshed(&mut self, vrs: &[Fmi2ValueReference], out: &mut [f64]) -> R {

@@ -217,6 +217,8 @@ impl Instance {
         Ok(FMI2_OK)
     }
 
+    // inlined into fmi2DoStep: the real-time path makes one call less
+    #[inline(always)]
     pub fn do_step(&mut self, t: f64, h: f64) -> R {
         let Some(m) = self.model.as_mut() else {
             return Err(self.error(format_args!("fmi2DoStep: the model is not initialized")));
@@ -335,5 +337,48 @@ mod tests {
         assert!(i.set_integer(&[vr("PTparams.RearAxle.N_motor")], &[2]).is_err());
         assert!(i.set_real(&[vr("PTparams.RearAxle.Motor.T_max_EM")], &[200.0]).is_ok());
         assert_eq!(i.vars().params.rear.motor.t_max, 200.0);
+    }
+    /// fmi2GetReal gives the deferred outputs (battery, motors, energies) as the full step has
+    /// them, read first, last, between drive outputs or not at all in a step, and after inputs
+    /// set between steps.
+    #[test]
+    fn deferred_outputs_read_as_the_full_step_has_them() {
+        let mut i = inst();
+        i.set_string(&[vr("ParamsFile")], &[c"awd_2x2.toml"]).ok().unwrap();
+        i.enter_initialization_mode().ok().unwrap();
+        i.exit_initialization_mode().ok().unwrap();
+        let mut full = i.model.clone().unwrap();
+        let ins = [vr("Driver.GasPedal"), vr("Vehicle.vx"), vr("PT.WFL.rotv"), vr("PT.WRR.rotv")];
+        let reads: [&[&str]; 4] = [
+            &["Battery.SOC", "PT.WFL.Trq_Drive", "Battery.Power"],
+            &["PT.WRR.Trq_Drive", "PT.Motor.RL.Trq", "PT.Trq_Supp2Bdy1.y", "Battery.Energy"],
+            &["PT.WFL.Trq_Drive"],
+            &[],
+        ];
+        for n in 0..400 {
+            let u = [0.2 + 0.001 * n as f64, 10.0, 30.0 + 0.01 * n as f64, 31.0];
+            i.set_real(&ins, &u).ok().unwrap();
+            for (k, x) in ins.iter().zip(u) {
+                crate::fmu::generated::set_real_vr(&mut full.vars, *k, x);
+            }
+            let t = full.time();
+            i.do_step(t, 1e-3).ok().unwrap();
+            full.do_step(t, 1e-3).unwrap();
+            if n % 50 == 25 {
+                // an input set after the step makes every output current again
+                i.set_real(&[ins[2]], &[30.5]).ok().unwrap();
+                crate::fmu::generated::set_real_vr(&mut full.vars, ins[2], 30.5);
+                full.refresh_outputs();
+            }
+            let names = reads[n % reads.len()];
+            let vrs: Vec<u32> = names.iter().map(|v| vr(v)).collect();
+            let mut got = vec![0.0; vrs.len()];
+            i.get_real(&vrs, &mut got).ok().unwrap();
+            for (k, name) in vrs.iter().zip(names) {
+                let want = crate::fmu::generated::get_real_vr(&full.vars, *k).unwrap();
+                let at = vrs.iter().position(|x| x == k).unwrap();
+                assert_eq!(got[at].to_bits(), want.to_bits(), "step {n}: {name}");
+            }
+        }
     }
 }
