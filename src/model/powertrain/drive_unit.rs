@@ -127,8 +127,8 @@ impl Physics {
         let e = m.exp();
         // Nothing depends on the two impulse states (A's columns 3 and 4 are zero), so Φ's
         // columns 3 and 4 are unit columns: keep only columns 0..3 and the input columns.
-        let mut phi = [[0.0; NX]; NC];
-        let mut gamma = [[0.0; NX]; NU];
+        let mut phi = [Column::ZERO; NC];
+        let mut gamma = [Column::ZERO; NU];
         for r in 0..NX {
             for c in 0..NC {
                 phi[c][r] = e[(r, c)];
@@ -203,6 +203,32 @@ impl Physics {
 /// States that feed back (torque, rotor speed, twist); the impulse states only accumulate.
 const NC: usize = 3;
 
+/// One column of a discretization's matrices (rows 0..5; the sixth entry pads it), aligned so
+/// that each pair of rows 0, 1 and 2, 3 is one aligned 16-byte load: the update multiplies them
+/// two rows at a time straight from memory.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(16))]
+struct Column([f64; NX + 1]);
+
+impl Column {
+    const ZERO: Column = Column([0.0; NX + 1]);
+}
+
+impl std::ops::Index<usize> for Column {
+    type Output = f64;
+    #[inline(always)]
+    fn index(&self, r: usize) -> &f64 {
+        &self.0[r]
+    }
+}
+
+impl std::ops::IndexMut<usize> for Column {
+    #[inline(always)]
+    fn index_mut(&mut self, r: usize) -> &mut f64 {
+        &mut self.0[r]
+    }
+}
+
 /// One exact discretization, stored by its structure: x⁺ᵣ = Σ_c Φ[r][c] x_c (c < 3) plus
 /// Γ[r]·u, plus xᵣ itself for the impulse rows 3 and 4. Stored by columns (`phi[c][r]` is
 /// Φ[r][c], `gamma[c][r]` is Γ[r][c]), so a step is five scaled columns added up, row by row in
@@ -210,8 +236,8 @@ const NC: usize = 3;
 #[derive(Clone, Copy, Debug)]
 pub struct Discrete {
     pub h: f64,
-    phi: [[f64; NX]; NC],
-    gamma: [[f64; NX]; NU],
+    phi: [Column; NC],
+    gamma: [Column; NU],
     /// whether row 4 (∫T_EM) has no entries but those of the torque and the command (Φ[4][1],
     /// Φ[4][2] and Γ[4][1] exactly 0)
     torque_impulse_only: bool,
