@@ -203,6 +203,27 @@ fn mechanical_shares(map: &LossMap, m: &LossScale, w: f64, p_motoring: f64, p_ge
     }
 }
 
+/// The units of `axle` through the report's lossless transmission over a segment `seg` against
+/// its wheel speeds `w`, and the battery power `p` with their T_EM · ω_m at the segment's end
+/// added in unit order (each axle by its variant: one call per axle, unrolled).
+#[inline(always)]
+fn advance_axle_lossless(axle: &mut Axle, seg: Segment, w: [f64; 2], mut p: f64) -> f64 {
+    match axle {
+        Axle::Unpowered => {}
+        Axle::Single(u) => {
+            u.advance_lossless(seg, 0.5 * (w[0] + w[1]));
+            p += u.torque() * u.speed();
+        }
+        Axle::Dual([l, r]) => {
+            l.advance_lossless(seg, w[0]);
+            p += l.torque() * l.speed();
+            r.advance_lossless(seg, w[1]);
+            p += r.torque() * r.speed();
+        }
+    }
+    p
+}
+
 /// The wheel-side torques (forward, backward) of rotor torques `forward`, −`backward` at rotor
 /// speed `w` through the lossy transmission `dl`.
 // out of line: the report's lossless transmission never takes it
@@ -565,23 +586,9 @@ impl Powertrain {
         let p0 = self.power_now;
         // the battery power at the segment's end, T_EM · ω_m summed in unit order as
         // [`Powertrain::refresh`] does
-        let mut p1 = -0.0;
-        for a in 0..2 {
-            let w = pair(wheel_speed, a);
-            match &mut self.axles[a] {
-                Axle::Unpowered => {}
-                Axle::Single(u) => {
-                    u.advance_lossless(seg, 0.5 * (w[0] + w[1]));
-                    p1 += u.torque() * u.speed();
-                }
-                Axle::Dual([l, r]) => {
-                    l.advance_lossless(seg, w[0]);
-                    p1 += l.torque() * l.speed();
-                    r.advance_lossless(seg, w[1]);
-                    p1 += r.torque() * r.speed();
-                }
-            }
-        }
+        let [front, rear] = &mut self.axles;
+        let p1 = advance_axle_lossless(front, seg, pair(wheel_speed, 0), -0.0);
+        let p1 = advance_axle_lossless(rear, seg, pair(wheel_speed, 1), p1);
         self.power_now = p1;
         self.integrate_power_from(h, p0);
     }
