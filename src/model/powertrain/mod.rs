@@ -247,7 +247,7 @@ fn axle_params(p: &Params, axle: usize) -> &AxleParams {
 /// A tick's requests, unit by unit (front units, then rear).
 #[derive(Default)]
 struct Requests {
-    /// units so far
+    /// the number of units
     n: usize,
     /// per unit: the request at the rotor (as the motor's own limits let it through: its command)
     t_rotor: [f64; MAX_UNITS],
@@ -257,12 +257,35 @@ struct Requests {
 }
 
 impl Requests {
-    /// Adds the next unit, `unit`, with its wheel-side request `t_out`, commands it the request
-    /// on its own limits (`own`, all units; what stands unless the battery limits it) and returns
-    /// its requested power.
+    /// [`Requests::command`] for the units of `axle` (unit number `first` on) with its
+    /// wheel-side requests `req` ([left, right]), each requested power passed to `add`; one call
+    /// per axle (unrolled, the unit numbers known from the variants).
     #[inline(always)]
-    fn command(&mut self, unit: &mut DriveUnit, t_out: f64, own: &OwnLimits, gear_lossy: bool) -> f64 {
-        let (n, w) = (self.n, unit.speed());
+    fn axle(
+        &mut self,
+        axle: &mut Axle,
+        first: usize,
+        req: [f64; 2],
+        own: &OwnLimits,
+        gear_lossy: bool,
+        add: &mut impl FnMut(f64),
+    ) {
+        match axle {
+            Axle::Unpowered => {}
+            Axle::Single(u) => add(self.command(first, u, req[0] + req[1], own, gear_lossy)),
+            Axle::Dual([left, right]) => {
+                add(self.command(first, left, req[0], own, gear_lossy));
+                add(self.command(first + 1, right, req[1], own, gear_lossy));
+            }
+        }
+    }
+
+    /// Adds unit number `n`, `unit`, with its wheel-side request `t_out`, commands it the
+    /// request on its own limits (`own`, all units; what stands unless the battery limits it)
+    /// and returns its requested power.
+    #[inline(always)]
+    fn command(&mut self, n: usize, unit: &mut DriveUnit, t_out: f64, own: &OwnLimits, gear_lossy: bool) -> f64 {
+        let w = unit.speed();
         // the rotor torque that gives the wheel-side request through the transmission's losses;
         // lossless t_out/i as t_out·(1/i) (eq. 5)
         let t_r = if gear_lossy { unit.dl.rotor_torque_for(t_out, w) } else { t_out * unit.dl.inv_ratio() };
@@ -270,7 +293,6 @@ impl Requests {
         let pw = t * w;
         unit.cmd = t;
         (self.t_rotor[n], self.p_req[n]) = (t_r, pw);
-        self.n = n + 1;
         pw
     }
 }
@@ -489,17 +511,11 @@ impl Powertrain {
             }
         };
         let (gear_lossy, own) = (self.driveline_lossy, &self.own);
-        for (a, axle) in self.axles.iter_mut().enumerate() {
-            let req = pair(req, a);
-            match axle {
-                Axle::Unpowered => {}
-                Axle::Single(u) => add(r.command(u, req[0] + req[1], own, gear_lossy)),
-                Axle::Dual([left, right]) => {
-                    add(r.command(left, req[0], own, gear_lossy));
-                    add(r.command(right, req[1], own, gear_lossy));
-                }
-            }
-        }
+        let [front, rear] = &mut self.axles;
+        let first_rear = front.n_motor();
+        r.axle(front, 0, pair(req, 0), own, gear_lossy, &mut add);
+        r.axle(rear, first_rear, pair(req, 1), own, gear_lossy, &mut add);
+        r.n = first_rear + rear.n_motor();
         let threshold = p.power_limit.threshold;
         if self.lossy {
             (pos, neg) = self.with_motor_losses(&mut r.p_req, r.n, (pos, neg), p_discharge, p_charge, threshold);
