@@ -99,6 +99,23 @@ fn limits_into(
     derate: &[f64; 6],
     own: &mut OwnLimits,
 ) -> AxleAvailability {
+    // the kind of transmission decided once for all units (each branch specializes the pass)
+    if gear_lossy {
+        limits_as(axles, true, p, derate, own)
+    } else {
+        limits_as(axles, false, p, derate, own)
+    }
+}
+
+/// [`limits_into`] for a `gear_lossy` known where it is inlined.
+#[inline(always)]
+fn limits_as(
+    axles: &[Axle; 2],
+    gear_lossy: bool,
+    p: &Params,
+    derate: &[f64; 6],
+    own: &mut OwnLimits,
+) -> AxleAvailability {
     let front = axle_limits(&axles[0], 0, &p.front.motor, derate, gear_lossy, own);
     let rear = axle_limits(&axles[1], 1, &p.rear.motor, derate, gear_lossy, &mut own[axles[0].n_motor()..]);
     [front, rear]
@@ -257,6 +274,23 @@ struct Requests {
 }
 
 impl Requests {
+    /// [`Requests::axle`] for both axles, `front` and `rear`, with the wheel-torque requests
+    /// `req` (FL FR RL RR).
+    #[inline(always)]
+    fn axles(
+        &mut self,
+        [front, rear]: [&mut Axle; 2],
+        req: &[f64; 4],
+        own: &OwnLimits,
+        gear_lossy: bool,
+        add: &mut impl FnMut(f64),
+    ) {
+        let first_rear = front.n_motor();
+        self.axle(front, 0, pair(req, 0), own, gear_lossy, add);
+        self.axle(rear, first_rear, pair(req, 1), own, gear_lossy, add);
+        self.n = first_rear + rear.n_motor();
+    }
+
     /// [`Requests::command`] for the units of `axle` (unit number `first` on) with its
     /// wheel-side requests `req` ([left, right]), each requested power passed to `add`; one call
     /// per axle (unrolled, the unit numbers known from the variants).
@@ -510,12 +544,14 @@ impl Powertrain {
                 neg += p;
             }
         };
-        let (gear_lossy, own) = (self.driveline_lossy, &self.own);
+        let own = &self.own;
         let [front, rear] = &mut self.axles;
-        let first_rear = front.n_motor();
-        r.axle(front, 0, pair(req, 0), own, gear_lossy, &mut add);
-        r.axle(rear, first_rear, pair(req, 1), own, gear_lossy, &mut add);
-        r.n = first_rear + rear.n_motor();
+        // the kind of transmission decided once for all units (each branch specializes the pass)
+        if self.driveline_lossy {
+            r.axles([front, rear], req, own, true, &mut add);
+        } else {
+            r.axles([front, rear], req, own, false, &mut add);
+        }
         let threshold = p.power_limit.threshold;
         if self.lossy {
             (pos, neg) = self.with_motor_losses(&mut r.p_req, r.n, (pos, neg), p_discharge, p_charge, threshold);
@@ -698,9 +734,9 @@ impl Powertrain {
 
     /// The shaft torque of unit `u` at wheel speed `w`, its reaction on the body added to `body`.
     #[inline(always)]
-    fn unit_drive(&self, u: &DriveUnit, w: f64, body: &mut f64) -> f64 {
+    fn unit_drive(u: &DriveUnit, gear_lossy: bool, w: f64, body: &mut f64) -> f64 {
         let t_s = u.shaft_torque(w);
-        *body += if self.driveline_lossy { u.body_torque_for(t_s) } else { u.body_torque_lossless(t_s) };
+        *body += if gear_lossy { u.body_torque_for(t_s) } else { u.body_torque_lossless(t_s) };
         t_s
     }
 
@@ -727,6 +763,18 @@ impl Powertrain {
     /// The wheel drive torques and the reaction torque on the body for the current state and
     /// wheel speeds: the outputs a host reads every step (the rest: [`Powertrain::detail_outputs`]).
     pub fn drive_outputs(&self, wheel_speed: &[f64; 4], out: &mut Outputs) {
+        // the kind of transmission decided once for all units (each branch specializes the pass)
+        if self.driveline_lossy {
+            self.drive_outputs_as(true, wheel_speed, out)
+        } else {
+            self.drive_outputs_as(false, wheel_speed, out)
+        }
+    }
+
+    /// [`Powertrain::drive_outputs`] for a `gear_lossy` (whether a transmission loses power)
+    /// known where it is inlined.
+    #[inline(always)]
+    fn drive_outputs_as(&self, gear_lossy: bool, wheel_speed: &[f64; 4], out: &mut Outputs) {
         // the units' reactions on the body, added in unit order
         let mut body = 0.0;
         for a in 0..2 {
@@ -735,12 +783,12 @@ impl Powertrain {
                 Axle::Unpowered => [0.0, 0.0],
                 Axle::Single(u) => {
                     // the shaft is both half-shafts: half its torque to each wheel
-                    let t = 0.5 * self.unit_drive(u, 0.5 * (w[0] + w[1]), &mut body);
+                    let t = 0.5 * Self::unit_drive(u, gear_lossy, 0.5 * (w[0] + w[1]), &mut body);
                     [t, t]
                 }
                 Axle::Dual([l, r]) => {
-                    let t_l = self.unit_drive(l, w[0], &mut body);
-                    [t_l, self.unit_drive(r, w[1], &mut body)]
+                    let t_l = Self::unit_drive(l, gear_lossy, w[0], &mut body);
+                    [t_l, Self::unit_drive(r, gear_lossy, w[1], &mut body)]
                 }
             };
             out.wheel_torque[2 * a] = t[0];
