@@ -21,7 +21,6 @@ use loss_map::{LossMap, LossScale};
 use motor::MotorParams;
 use power_limit::MAX_UNITS;
 
-use crate::model::powertrain::axle::AxleParams;
 use crate::model::snapshot::{Reader, Snapshot, Writer};
 use crate::model::vars::{Outputs, Params};
 
@@ -195,6 +194,30 @@ fn command_within(
     }
 }
 
+/// [`command_within`] for the units of `axle` (number `a`, its units numbered from `first`, motor
+/// `m`, loss map `losses`) with their battery shares `lim` and rotor-side requests `t_rotor`;
+/// one call per axle (unrolled, the slots and unit numbers known from the variants).
+#[inline(always)]
+fn share_axle(
+    axle: &mut Axle,
+    a: usize,
+    m: &MotorParams,
+    derate: &[f64; 6],
+    losses: &(LossMap, LossScale),
+    (lim, t_rotor): (&power_limit::UnitLimits, &[f64; MAX_UNITS]),
+    first: usize,
+) {
+    let shares = |u: usize| ((lim.motoring[u], lim.generating[u]), t_rotor[u]);
+    match axle {
+        Axle::Unpowered => {}
+        Axle::Single(unit) => command_within(unit, m, derate[SLOT_SINGLE[a]], losses, shares(first)),
+        Axle::Dual([l, r]) => {
+            command_within(l, m, derate[SLOT_DUAL[a][0]], losses, shares(first));
+            command_within(r, m, derate[SLOT_DUAL[a][1]], losses, shares(first + 1));
+        }
+    }
+}
+
 /// The mechanical powers (motoring, generating magnitudes, W) that keep a motor with loss map
 /// `map` at speed `w` within its battery shares `p_motoring`, `p_generating` (electrical
 /// magnitudes). Motoring draws P_mech + loss, generating returns P_mech − loss; the loss is taken
@@ -251,14 +274,6 @@ fn wheel_torques_through(dl: &transmission::Driveline, forward: f64, backward: f
 
 fn pair(w: &[f64; 4], axle: usize) -> [f64; 2] {
     [w[2 * axle], w[2 * axle + 1]]
-}
-
-fn axle_params(p: &Params, axle: usize) -> &AxleParams {
-    if axle == 0 {
-        &p.front
-    } else {
-        &p.rear
-    }
 }
 
 /// A tick's requests, unit by unit (front units, then rear).
@@ -610,23 +625,10 @@ impl Powertrain {
         threshold: f64,
     ) {
         let lim = power_limit::arbitrate_with_sums(p_req, n, sums, p_discharge, p_charge, threshold);
-        let shares = |u: usize| ((lim.motoring[u], lim.generating[u]), t_rotor[u]);
-        let mut u = 0;
-        for a in 0..2 {
-            let (m, losses) = (&axle_params(p, a).motor, &self.losses[a]);
-            match &mut self.axles[a] {
-                Axle::Unpowered => {}
-                Axle::Single(unit) => {
-                    command_within(unit, m, derate[SLOT_SINGLE[a]], losses, shares(u));
-                    u += 1;
-                }
-                Axle::Dual([l, r]) => {
-                    command_within(l, m, derate[SLOT_DUAL[a][0]], losses, shares(u));
-                    command_within(r, m, derate[SLOT_DUAL[a][1]], losses, shares(u + 1));
-                    u += 2;
-                }
-            }
-        }
+        let first_rear = self.axles[0].n_motor();
+        let [front, rear] = &mut self.axles;
+        share_axle(front, 0, &p.front.motor, derate, &self.losses[0], (&lim, t_rotor), 0);
+        share_axle(rear, 1, &p.rear.motor, derate, &self.losses[1], (&lim, t_rotor), first_rear);
     }
 
     /// Integrates all units over `h` seconds against the held wheel speeds.
