@@ -195,7 +195,8 @@ fn command_within(
 }
 
 /// [`command_within`] for the units of `axle` (number `a`, its units numbered from `first`, motor
-/// `m`, loss map `losses`) with their battery shares `lim` and rotor-side requests `t_rotor`;
+/// `m`, loss map `losses`) with their battery shares `lim` of their requested powers `p_req` and
+/// their rotor-side requests `t_rotor`;
 /// one call per axle (unrolled, the slots and unit numbers known from the variants).
 #[inline(always)]
 fn share_axle(
@@ -204,10 +205,10 @@ fn share_axle(
     m: &MotorParams,
     derate: &[f64; 6],
     losses: &(LossMap, LossScale),
-    (lim, t_rotor): (&power_limit::UnitLimits, &[f64; MAX_UNITS]),
+    (lim, p_req, t_rotor): (&power_limit::Shares, &[f64; MAX_UNITS], &[f64; MAX_UNITS]),
     first: usize,
 ) {
-    let shares = |u: usize| ((lim.motoring[u], lim.generating[u]), t_rotor[u]);
+    let shares = |u: usize| (lim.of(p_req[u]), t_rotor[u]);
     match axle {
         Axle::Unpowered => {}
         Axle::Single(unit) => command_within(unit, m, derate[SLOT_SINGLE[a]], losses, shares(first)),
@@ -572,7 +573,7 @@ impl Powertrain {
             (pos, neg) = self.with_motor_losses(&mut r.p_req, r.n, (pos, neg), p_discharge, p_charge, threshold);
         }
         if power_limit::could_limit(pos, -neg, p_discharge, p_charge, threshold) {
-            self.share_battery(p, derate, (&r.p_req, &r.t_rotor), r.n, (pos, neg), p_discharge, p_charge, threshold);
+            self.share_battery(p, derate, (&r.p_req, &r.t_rotor), (pos, neg), p_discharge, p_charge, threshold);
         }
     }
 
@@ -618,17 +619,17 @@ impl Powertrain {
         p: &Params,
         derate: &[f64; 6],
         (p_req, t_rotor): (&[f64; MAX_UNITS], &[f64; MAX_UNITS]),
-        n: usize,
         sums: (f64, f64),
         p_discharge: f64,
         p_charge: f64,
         threshold: f64,
     ) {
-        let lim = power_limit::arbitrate_with_sums(p_req, n, sums, p_discharge, p_charge, threshold);
+        // each unit's shares as it is commanded ([`power_limit::arbitrate_with_sums`] unit by unit)
+        let shares = power_limit::Shares::new(sums, p_discharge, p_charge, threshold);
         let first_rear = self.axles[0].n_motor();
         let [front, rear] = &mut self.axles;
-        share_axle(front, 0, &p.front.motor, derate, &self.losses[0], (&lim, t_rotor), 0);
-        share_axle(rear, 1, &p.rear.motor, derate, &self.losses[1], (&lim, t_rotor), first_rear);
+        share_axle(front, 0, &p.front.motor, derate, &self.losses[0], (&shares, p_req, t_rotor), 0);
+        share_axle(rear, 1, &p.rear.motor, derate, &self.losses[1], (&shares, p_req, t_rotor), first_rear);
     }
 
     /// Integrates all units over `h` seconds against the held wheel speeds.

@@ -36,26 +36,63 @@ pub fn arbitrate(p_req: &[f64; MAX_UNITS], n: usize, p_discharge: f64, p_charge:
 pub fn arbitrate_with_sums(
     p_req: &[f64; MAX_UNITS],
     n: usize,
-    (pos, neg): (f64, f64),
+    sums: (f64, f64),
     p_discharge: f64,
     p_charge: f64,
     threshold: f64,
 ) -> UnitLimits {
     let mut out = UnitLimits { motoring: [f64::INFINITY; MAX_UNITS], generating: [f64::INFINITY; MAX_UNITS] };
-    let dis = p_discharge.max(0.0);
-    let chg = (-p_charge).max(0.0);
-    let share_pos = pos > threshold * dis;
-    let share_neg = -neg > threshold * chg;
+    let shares = Shares::new(sums, p_discharge, p_charge, threshold);
     for (u, &p) in p_req[..n].iter().enumerate() {
-        // A unit with no share of a limited total gets none of it (it asked for nothing that way).
-        if share_pos {
-            out.motoring[u] = if p > 0.0 { p / pos * dis } else { 0.0 };
-        }
-        if share_neg {
-            out.generating[u] = if p < 0.0 { p / neg * chg } else { 0.0 };
-        }
+        (out.motoring[u], out.generating[u]) = shares.of(p);
     }
     out
+}
+
+/// The arbitration of one tick, unit by unit: [`arbitrate_with_sums`] without its arrays (what
+/// the powertrain asks for each unit as it commands it).
+#[derive(Clone, Copy, Debug)]
+pub struct Shares {
+    /// the motoring and the generating sums of the requests
+    pos: f64,
+    neg: f64,
+    /// the battery's discharge and charge limits (magnitudes, ≥ 0)
+    dis: f64,
+    chg: f64,
+    /// whether the motoring and the generating requests are shared out
+    share_pos: bool,
+    share_neg: bool,
+}
+
+impl Shares {
+    /// The arbitration of requests summing to `(pos, neg)` ([`sums`]).
+    #[inline(always)]
+    pub fn new((pos, neg): (f64, f64), p_discharge: f64, p_charge: f64, threshold: f64) -> Self {
+        let dis = p_discharge.max(0.0);
+        let chg = (-p_charge).max(0.0);
+        Shares { pos, neg, dis, chg, share_pos: pos > threshold * dis, share_neg: -neg > threshold * chg }
+    }
+
+    /// The (motoring, generating) limits of a unit requesting `p` (W).
+    #[inline(always)]
+    pub fn of(&self, p: f64) -> (f64, f64) {
+        // A unit with no share of a limited total gets none of it (it asked for nothing that way).
+        let motoring = if !self.share_pos {
+            f64::INFINITY
+        } else if p > 0.0 {
+            p / self.pos * self.dis
+        } else {
+            0.0
+        };
+        let generating = if !self.share_neg {
+            f64::INFINITY
+        } else if p < 0.0 {
+            p / self.neg * self.chg
+        } else {
+            0.0
+        };
+        (motoring, generating)
+    }
 }
 
 /// The sums of the motoring (> 0) and of the generating (< 0) requests in `p_req`, in one pass
