@@ -64,6 +64,9 @@ pub struct Powertrain {
     seg_h: [f64; 2],
     /// the tick's [`Powertrain::own_limits`], from [`Powertrain::limits_and_availability`]
     own: OwnLimits,
+    /// the tick's requests, from [`Powertrain::control_with`] (kept here rather than built anew
+    /// each tick: every unit's entries are written before they are read)
+    req: Requests,
 }
 
 /// Output slot (positions F R FL FR RL RR) of unit `k` of axle `a`.
@@ -278,7 +281,7 @@ fn pair(w: &[f64; 4], axle: usize) -> [f64; 2] {
 }
 
 /// A tick's requests, unit by unit (front units, then rear).
-#[derive(Default)]
+#[derive(Clone, Debug, Default)]
 struct Requests {
     /// the number of units
     n: usize,
@@ -369,6 +372,7 @@ impl Powertrain {
             loss_at: None,
             seg_h: [ts, ts],
             own: [(0.0, 0.0); MAX_UNITS],
+            req: Requests::default(),
         };
         pt.refresh();
         pt
@@ -549,7 +553,7 @@ impl Powertrain {
     /// [`Powertrain::control`] with the tick's [`Powertrain::own_limits`] (kept by
     /// [`Powertrain::limits_and_availability`]).
     pub fn control_with(&mut self, p: &Params, req: &[f64; 4], derate: &[f64; 6], p_discharge: f64, p_charge: f64) {
-        let mut r = Requests::default();
+        let r = &mut self.req;
         // the motoring and the generating sums of the requested powers, in unit order
         // ([`power_limit::sums`])
         let (mut pos, mut neg) = (0.0, 0.0);
@@ -570,25 +574,22 @@ impl Powertrain {
         }
         let threshold = p.power_limit.threshold;
         if self.lossy {
-            (pos, neg) = self.with_motor_losses(&mut r.p_req, r.n, (pos, neg), p_discharge, p_charge, threshold);
+            (pos, neg) = self.with_motor_losses((pos, neg), p_discharge, p_charge, threshold);
         }
         if power_limit::could_limit(pos, -neg, p_discharge, p_charge, threshold) {
-            self.share_battery(p, derate, (&r.p_req, &r.t_rotor), (pos, neg), p_discharge, p_charge, threshold);
+            self.share_battery(p, derate, (pos, neg), p_discharge, p_charge, threshold);
         }
     }
 
-    /// The battery's side of the requested powers `p_req` (their sums `sums`) with the motor's
+    /// The battery's side of the tick's requested powers (their sums `sums`) with the motor's
     /// and inverter's loss at the units' commands (their requests on their own limits), and its
     /// sums. The losses (≥ 0) can only raise
     /// the motoring sum, by at most each map's largest loss, and only lower the generating one:
     /// when the battery could not limit even so, they change nothing.
     // out of line: the report's lossless model never takes it
     #[inline(never)]
-    #[allow(clippy::too_many_arguments)]
     fn with_motor_losses(
-        &self,
-        p_req: &mut [f64; MAX_UNITS],
-        n: usize,
+        &mut self,
         (pos, neg): (f64, f64),
         p_discharge: f64,
         p_charge: f64,
@@ -599,6 +600,7 @@ impl Powertrain {
         if !power_limit::could_limit(pos + most, -neg, p_discharge, p_charge, threshold) {
             return (pos, neg);
         }
+        let Requests { n, p_req, .. } = &mut self.req;
         let mut u = 0;
         for (axle, (map, scale)) in self.axles.iter().zip(&self.losses) {
             for unit in axle.units() {
@@ -606,19 +608,18 @@ impl Powertrain {
                 u += 1;
             }
         }
-        power_limit::sums(&p_req[..n])
+        power_limit::sums(&p_req[..*n])
     }
 
-    /// The motor commands where the battery may limit: its shares of the requested powers
-    /// `p_req` (their sums `sums`; report 3.4.3), each motor's command from its rotor-side
-    /// request `t_rotor` within its share, where the share is below the motor's own power. A
+    /// The motor commands where the battery may limit: its shares of the tick's requested powers
+    /// (their sums `sums`; report 3.4.3), each motor's command from its rotor-side request within
+    /// its share, where the share is below the motor's own power. A
     /// motor whose share does not bind keeps its command on its own limits.
     #[allow(clippy::too_many_arguments)]
     fn share_battery(
         &mut self,
         p: &Params,
         derate: &[f64; 6],
-        (p_req, t_rotor): (&[f64; MAX_UNITS], &[f64; MAX_UNITS]),
         sums: (f64, f64),
         p_discharge: f64,
         p_charge: f64,
@@ -628,6 +629,7 @@ impl Powertrain {
         let shares = power_limit::Shares::new(sums, p_discharge, p_charge, threshold);
         let first_rear = self.axles[0].n_motor();
         let [front, rear] = &mut self.axles;
+        let (p_req, t_rotor) = (&self.req.p_req, &self.req.t_rotor);
         share_axle(front, 0, &p.front.motor, derate, &self.losses[0], (&shares, p_req, t_rotor), 0);
         share_axle(rear, 1, &p.rear.motor, derate, &self.losses[1], (&shares, p_req, t_rotor), first_rear);
     }
