@@ -328,10 +328,11 @@ pub struct DriveUnit {
     pub x: State,
     /// torque command at the rotor held since the last control tick, N m
     pub cmd: f64,
-    /// discretization for a whole control tick, per [`Flow`] (all the same when lossless)
-    tick: [Discrete; 3],
-    /// the last other segment length used (final partial ticks repeat from step to step)
-    other: [Discrete; 3],
+    /// by [`Segment`] (indexed by it, so a pass over the units picks them by one offset): the
+    /// discretization for a whole control tick and the one for the last other segment length
+    /// used (final partial ticks repeat from step to step), each per [`Flow`] (all the same when
+    /// lossless)
+    disc: [[Discrete; 3]; 2],
 }
 
 impl DriveUnit {
@@ -340,7 +341,7 @@ impl DriveUnit {
         let mut x = State::zeros();
         x[1] = physics.ratio * w_wheel;
         let tick = Self::both(&physics, ts);
-        DriveUnit { physics, dl: physics.driveline(), x, cmd: 0.0, tick, other: tick }
+        DriveUnit { physics, dl: physics.driveline(), x, cmd: 0.0, disc: [tick, tick] }
     }
 
     /// Torque this unit exerts on the body at wheel speed `w_w` ([`Physics::body_torque`]).
@@ -386,18 +387,13 @@ impl DriveUnit {
     /// discretization is at hand: the tick's, or the other one for the segment's length.
     #[inline(always)]
     pub fn advance_lossless(&mut self, seg: Segment, w_w: f64) {
-        let d = match seg {
-            Segment::Tick => &self.tick[0],
-            Segment::Other => &self.other[0],
-        };
-        d.apply_to(&mut self.x, self.cmd, w_w);
+        self.disc[seg as usize][0].apply_to(&mut self.x, self.cmd, w_w);
     }
 
     /// Advances `h` seconds with the held command against wheel speed `w_w`. No allocation.
     pub fn advance(&mut self, h: f64, w_w: f64) {
         if self.dl.lossless() {
-            self.discrete(h);
-            let d = if h == self.tick[0].h { &self.tick } else { &self.other };
+            let d = &self.disc[self.discrete(h) as usize];
             d[0].apply_to(&mut self.x, self.cmd, w_w);
         } else {
             self.advance_lossy(h, w_w, self.shaft_torque(w_w));
@@ -409,20 +405,23 @@ impl DriveUnit {
     // out of line: the report's lossless transmission never takes it
     #[inline(never)]
     pub fn advance_lossy(&mut self, h: f64, w_w: f64, t_s: f64) {
-        self.discrete(h);
-        let d = if h == self.tick[0].h { &self.tick } else { &self.other };
+        let d = &self.disc[self.discrete(h) as usize];
         let flow = self.dl.flow(t_s, self.x[1]);
         let t_d = -self.dl.rotor_drag(self.x[1]);
         d[flow as usize].apply_drag_to(&mut self.x, self.cmd, w_w, t_d);
     }
 
     /// Makes sure a discretization for a segment of `h` seconds is at hand: the tick's, or the
-    /// other one, rebuilt when `h` is new.
+    /// other one, rebuilt when `h` is new; which one.
     #[inline]
-    fn discrete(&mut self, h: f64) {
-        if h != self.tick[0].h && h != self.other[0].h {
+    fn discrete(&mut self, h: f64) -> Segment {
+        if h == self.disc[Segment::Tick as usize][0].h {
+            return Segment::Tick;
+        }
+        if h != self.disc[Segment::Other as usize][0].h {
             self.rediscretize_other(h);
         }
+        Segment::Other
     }
 
     /// Discretizes the other segment length `h` (a new final partial tick).
@@ -430,7 +429,7 @@ impl DriveUnit {
     #[cold]
     #[inline(never)]
     pub fn rediscretize_other(&mut self, h: f64) {
-        self.other = Self::both(&self.physics, h);
+        self.disc[Segment::Other as usize] = Self::both(&self.physics, h);
     }
 
     /// Rotor torque (N m) and speed (rad/s).
