@@ -203,6 +203,8 @@ impl Battery {
 
     /// Integrates SOC over a segment of `h` seconds whose terminal power went from `p0_w` to
     /// `p1_w` (trapezoidal in the current, at the segment's starting open-circuit voltage).
+    // inlined: the ideal battery's mean power is the energy's (one computation for both)
+    #[inline(always)]
     pub fn advance(&mut self, h: f64, p0_w: f64, p1_w: f64) {
         let i = if self.r > 0.0 {
             let i0 = match self.at {
