@@ -21,7 +21,6 @@ use loss_map::{LossMap, LossScale};
 use motor::MotorParams;
 use power_limit::MAX_UNITS;
 
-use crate::model::powertrain::axle::AxleParams;
 use crate::model::snapshot::{Reader, Snapshot, Writer};
 use crate::model::vars::{Outputs, Params};
 
@@ -65,6 +64,9 @@ pub struct Powertrain {
     seg_h: [f64; 2],
     /// the tick's [`Powertrain::own_limits`], from [`Powertrain::limits_and_availability`]
     own: OwnLimits,
+    /// the tick's requests, from [`Powertrain::control_with`] (kept here rather than built anew
+    /// each tick: every unit's entries are written before they are read)
+    req: Requests,
 }
 
 /// Output slot (positions F R FL FR RL RR) of unit `k` of axle `a`.
@@ -93,6 +95,23 @@ fn own_limit(m: &MotorParams, d: f64, u: &DriveUnit) -> (f64, f64) {
 /// its variant, so their number is known).
 #[inline(always)]
 fn limits_into(
+    axles: &[Axle; 2],
+    gear_lossy: bool,
+    p: &Params,
+    derate: &[f64; 6],
+    own: &mut OwnLimits,
+) -> AxleAvailability {
+    // the kind of transmission decided once for all units (each branch specializes the pass)
+    if gear_lossy {
+        limits_as(axles, true, p, derate, own)
+    } else {
+        limits_as(axles, false, p, derate, own)
+    }
+}
+
+/// [`limits_into`] for a `gear_lossy` known where it is inlined.
+#[inline(always)]
+fn limits_as(
     axles: &[Axle; 2],
     gear_lossy: bool,
     p: &Params,
@@ -178,6 +197,31 @@ fn command_within(
     }
 }
 
+/// [`command_within`] for the units of `axle` (number `a`, its units numbered from `first`, motor
+/// `m`, loss map `losses`) with their battery shares `lim` of their requested powers `p_req` and
+/// their rotor-side requests `t_rotor`;
+/// one call per axle (unrolled, the slots and unit numbers known from the variants).
+#[inline(always)]
+fn share_axle(
+    axle: &mut Axle,
+    a: usize,
+    m: &MotorParams,
+    derate: &[f64; 6],
+    losses: &(LossMap, LossScale),
+    (lim, p_req, t_rotor): (&power_limit::Shares, &[f64; MAX_UNITS], &[f64; MAX_UNITS]),
+    first: usize,
+) {
+    let shares = |u: usize| (lim.of(p_req[u]), t_rotor[u]);
+    match axle {
+        Axle::Unpowered => {}
+        Axle::Single(unit) => command_within(unit, m, derate[SLOT_SINGLE[a]], losses, shares(first)),
+        Axle::Dual([l, r]) => {
+            command_within(l, m, derate[SLOT_DUAL[a][0]], losses, shares(first));
+            command_within(r, m, derate[SLOT_DUAL[a][1]], losses, shares(first + 1));
+        }
+    }
+}
+
 /// The mechanical powers (motoring, generating magnitudes, W) that keep a motor with loss map
 /// `map` at speed `w` within its battery shares `p_motoring`, `p_generating` (electrical
 /// magnitudes). Motoring draws P_mech + loss, generating returns P_mech − loss; the loss is taken
@@ -203,6 +247,27 @@ fn mechanical_shares(map: &LossMap, m: &LossScale, w: f64, p_motoring: f64, p_ge
     }
 }
 
+/// The units of `axle` through the report's lossless transmission over a segment `seg` against
+/// its wheel speeds `w`, and the battery power `p` with their T_EM · ω_m at the segment's end
+/// added in unit order (each axle by its variant: one call per axle, unrolled).
+#[inline(always)]
+fn advance_axle_lossless(axle: &mut Axle, seg: Segment, w: [f64; 2], mut p: f64) -> f64 {
+    match axle {
+        Axle::Unpowered => {}
+        Axle::Single(u) => {
+            u.advance_lossless(seg, 0.5 * (w[0] + w[1]));
+            p += u.torque() * u.speed();
+        }
+        Axle::Dual([l, r]) => {
+            l.advance_lossless(seg, w[0]);
+            p += l.torque() * l.speed();
+            r.advance_lossless(seg, w[1]);
+            p += r.torque() * r.speed();
+        }
+    }
+    p
+}
+
 /// The wheel-side torques (forward, backward) of rotor torques `forward`, −`backward` at rotor
 /// speed `w` through the lossy transmission `dl`.
 // out of line: the report's lossless transmission never takes it
@@ -215,18 +280,10 @@ fn pair(w: &[f64; 4], axle: usize) -> [f64; 2] {
     [w[2 * axle], w[2 * axle + 1]]
 }
 
-fn axle_params(p: &Params, axle: usize) -> &AxleParams {
-    if axle == 0 {
-        &p.front
-    } else {
-        &p.rear
-    }
-}
-
 /// A tick's requests, unit by unit (front units, then rear).
-#[derive(Default)]
+#[derive(Clone, Debug, Default)]
 struct Requests {
-    /// units so far
+    /// the number of units
     n: usize,
     /// per unit: the request at the rotor (as the motor's own limits let it through: its command)
     t_rotor: [f64; MAX_UNITS],
@@ -236,12 +293,52 @@ struct Requests {
 }
 
 impl Requests {
-    /// Adds the next unit, `unit`, with its wheel-side request `t_out`, commands it the request
-    /// on its own limits (`own`, all units; what stands unless the battery limits it) and returns
-    /// its requested power.
+    /// [`Requests::axle`] for both axles, `front` and `rear`, with the wheel-torque requests
+    /// `req` (FL FR RL RR).
     #[inline(always)]
-    fn command(&mut self, unit: &mut DriveUnit, t_out: f64, own: &OwnLimits, gear_lossy: bool) -> f64 {
-        let (n, w) = (self.n, unit.speed());
+    fn axles(
+        &mut self,
+        [front, rear]: [&mut Axle; 2],
+        req: &[f64; 4],
+        own: &OwnLimits,
+        gear_lossy: bool,
+        add: &mut impl FnMut(f64),
+    ) {
+        let first_rear = front.n_motor();
+        self.axle(front, 0, pair(req, 0), own, gear_lossy, add);
+        self.axle(rear, first_rear, pair(req, 1), own, gear_lossy, add);
+        self.n = first_rear + rear.n_motor();
+    }
+
+    /// [`Requests::command`] for the units of `axle` (unit number `first` on) with its
+    /// wheel-side requests `req` ([left, right]), each requested power passed to `add`; one call
+    /// per axle (unrolled, the unit numbers known from the variants).
+    #[inline(always)]
+    fn axle(
+        &mut self,
+        axle: &mut Axle,
+        first: usize,
+        req: [f64; 2],
+        own: &OwnLimits,
+        gear_lossy: bool,
+        add: &mut impl FnMut(f64),
+    ) {
+        match axle {
+            Axle::Unpowered => {}
+            Axle::Single(u) => add(self.command(first, u, req[0] + req[1], own, gear_lossy)),
+            Axle::Dual([left, right]) => {
+                add(self.command(first, left, req[0], own, gear_lossy));
+                add(self.command(first + 1, right, req[1], own, gear_lossy));
+            }
+        }
+    }
+
+    /// Adds unit number `n`, `unit`, with its wheel-side request `t_out`, commands it the
+    /// request on its own limits (`own`, all units; what stands unless the battery limits it)
+    /// and returns its requested power.
+    #[inline(always)]
+    fn command(&mut self, n: usize, unit: &mut DriveUnit, t_out: f64, own: &OwnLimits, gear_lossy: bool) -> f64 {
+        let w = unit.speed();
         // the rotor torque that gives the wheel-side request through the transmission's losses;
         // lossless t_out/i as t_out·(1/i) (eq. 5)
         let t_r = if gear_lossy { unit.dl.rotor_torque_for(t_out, w) } else { t_out * unit.dl.inv_ratio() };
@@ -249,7 +346,6 @@ impl Requests {
         let pw = t * w;
         unit.cmd = t;
         (self.t_rotor[n], self.p_req[n]) = (t_r, pw);
-        self.n = n + 1;
         pw
     }
 }
@@ -276,6 +372,7 @@ impl Powertrain {
             loss_at: None,
             seg_h: [ts, ts],
             own: [(0.0, 0.0); MAX_UNITS],
+            req: Requests::default(),
         };
         pt.refresh();
         pt
@@ -456,7 +553,7 @@ impl Powertrain {
     /// [`Powertrain::control`] with the tick's [`Powertrain::own_limits`] (kept by
     /// [`Powertrain::limits_and_availability`]).
     pub fn control_with(&mut self, p: &Params, req: &[f64; 4], derate: &[f64; 6], p_discharge: f64, p_charge: f64) {
-        let mut r = Requests::default();
+        let r = &mut self.req;
         // the motoring and the generating sums of the requested powers, in unit order
         // ([`power_limit::sums`])
         let (mut pos, mut neg) = (0.0, 0.0);
@@ -467,39 +564,32 @@ impl Powertrain {
                 neg += p;
             }
         };
-        let (gear_lossy, own) = (self.driveline_lossy, &self.own);
-        for (a, axle) in self.axles.iter_mut().enumerate() {
-            let req = pair(req, a);
-            match axle {
-                Axle::Unpowered => {}
-                Axle::Single(u) => add(r.command(u, req[0] + req[1], own, gear_lossy)),
-                Axle::Dual([left, right]) => {
-                    add(r.command(left, req[0], own, gear_lossy));
-                    add(r.command(right, req[1], own, gear_lossy));
-                }
-            }
+        let own = &self.own;
+        let [front, rear] = &mut self.axles;
+        // the kind of transmission decided once for all units (each branch specializes the pass)
+        if self.driveline_lossy {
+            r.axles([front, rear], req, own, true, &mut add);
+        } else {
+            r.axles([front, rear], req, own, false, &mut add);
         }
         let threshold = p.power_limit.threshold;
         if self.lossy {
-            (pos, neg) = self.with_motor_losses(&mut r.p_req, r.n, (pos, neg), p_discharge, p_charge, threshold);
+            (pos, neg) = self.with_motor_losses((pos, neg), p_discharge, p_charge, threshold);
         }
         if power_limit::could_limit(pos, -neg, p_discharge, p_charge, threshold) {
-            self.share_battery(p, derate, (&r.p_req, &r.t_rotor), r.n, (pos, neg), p_discharge, p_charge, threshold);
+            self.share_battery(p, derate, (pos, neg), p_discharge, p_charge, threshold);
         }
     }
 
-    /// The battery's side of the requested powers `p_req` (their sums `sums`) with the motor's
+    /// The battery's side of the tick's requested powers (their sums `sums`) with the motor's
     /// and inverter's loss at the units' commands (their requests on their own limits), and its
     /// sums. The losses (≥ 0) can only raise
     /// the motoring sum, by at most each map's largest loss, and only lower the generating one:
     /// when the battery could not limit even so, they change nothing.
     // out of line: the report's lossless model never takes it
     #[inline(never)]
-    #[allow(clippy::too_many_arguments)]
     fn with_motor_losses(
-        &self,
-        p_req: &mut [f64; MAX_UNITS],
-        n: usize,
+        &mut self,
         (pos, neg): (f64, f64),
         p_discharge: f64,
         p_charge: f64,
@@ -510,6 +600,7 @@ impl Powertrain {
         if !power_limit::could_limit(pos + most, -neg, p_discharge, p_charge, threshold) {
             return (pos, neg);
         }
+        let Requests { n, p_req, .. } = &mut self.req;
         let mut u = 0;
         for (axle, (map, scale)) in self.axles.iter().zip(&self.losses) {
             for unit in axle.units() {
@@ -517,43 +608,30 @@ impl Powertrain {
                 u += 1;
             }
         }
-        power_limit::sums(&p_req[..n])
+        power_limit::sums(&p_req[..*n])
     }
 
-    /// The motor commands where the battery may limit: its shares of the requested powers
-    /// `p_req` (their sums `sums`; report 3.4.3), each motor's command from its rotor-side
-    /// request `t_rotor` within its share, where the share is below the motor's own power. A
+    /// The motor commands where the battery may limit: its shares of the tick's requested powers
+    /// (their sums `sums`; report 3.4.3), each motor's command from its rotor-side request within
+    /// its share, where the share is below the motor's own power. A
     /// motor whose share does not bind keeps its command on its own limits.
     #[allow(clippy::too_many_arguments)]
     fn share_battery(
         &mut self,
         p: &Params,
         derate: &[f64; 6],
-        (p_req, t_rotor): (&[f64; MAX_UNITS], &[f64; MAX_UNITS]),
-        n: usize,
         sums: (f64, f64),
         p_discharge: f64,
         p_charge: f64,
         threshold: f64,
     ) {
-        let lim = power_limit::arbitrate_with_sums(p_req, n, sums, p_discharge, p_charge, threshold);
-        let shares = |u: usize| ((lim.motoring[u], lim.generating[u]), t_rotor[u]);
-        let mut u = 0;
-        for a in 0..2 {
-            let (m, losses) = (&axle_params(p, a).motor, &self.losses[a]);
-            match &mut self.axles[a] {
-                Axle::Unpowered => {}
-                Axle::Single(unit) => {
-                    command_within(unit, m, derate[SLOT_SINGLE[a]], losses, shares(u));
-                    u += 1;
-                }
-                Axle::Dual([l, r]) => {
-                    command_within(l, m, derate[SLOT_DUAL[a][0]], losses, shares(u));
-                    command_within(r, m, derate[SLOT_DUAL[a][1]], losses, shares(u + 1));
-                    u += 2;
-                }
-            }
-        }
+        // each unit's shares as it is commanded ([`power_limit::arbitrate_with_sums`] unit by unit)
+        let shares = power_limit::Shares::new(sums, p_discharge, p_charge, threshold);
+        let first_rear = self.axles[0].n_motor();
+        let [front, rear] = &mut self.axles;
+        let (p_req, t_rotor) = (&self.req.p_req, &self.req.t_rotor);
+        share_axle(front, 0, &p.front.motor, derate, &self.losses[0], (&shares, p_req, t_rotor), 0);
+        share_axle(rear, 1, &p.rear.motor, derate, &self.losses[1], (&shares, p_req, t_rotor), first_rear);
     }
 
     /// Integrates all units over `h` seconds against the held wheel speeds.
@@ -565,23 +643,9 @@ impl Powertrain {
         let p0 = self.power_now;
         // the battery power at the segment's end, T_EM · ω_m summed in unit order as
         // [`Powertrain::refresh`] does
-        let mut p1 = -0.0;
-        for a in 0..2 {
-            let w = pair(wheel_speed, a);
-            match &mut self.axles[a] {
-                Axle::Unpowered => {}
-                Axle::Single(u) => {
-                    u.advance_lossless(seg, 0.5 * (w[0] + w[1]));
-                    p1 += u.torque() * u.speed();
-                }
-                Axle::Dual([l, r]) => {
-                    l.advance_lossless(seg, w[0]);
-                    p1 += l.torque() * l.speed();
-                    r.advance_lossless(seg, w[1]);
-                    p1 += r.torque() * r.speed();
-                }
-            }
-        }
+        let [front, rear] = &mut self.axles;
+        let p1 = advance_axle_lossless(front, seg, pair(wheel_speed, 0), -0.0);
+        let p1 = advance_axle_lossless(rear, seg, pair(wheel_speed, 1), p1);
         self.power_now = p1;
         self.integrate_power_from(h, p0);
     }
@@ -675,9 +739,9 @@ impl Powertrain {
 
     /// The shaft torque of unit `u` at wheel speed `w`, its reaction on the body added to `body`.
     #[inline(always)]
-    fn unit_drive(&self, u: &DriveUnit, w: f64, body: &mut f64) -> f64 {
+    fn unit_drive(u: &DriveUnit, gear_lossy: bool, w: f64, body: &mut f64) -> f64 {
         let t_s = u.shaft_torque(w);
-        *body += if self.driveline_lossy { u.body_torque_for(t_s) } else { u.body_torque_lossless(t_s) };
+        *body += if gear_lossy { u.body_torque_for(t_s) } else { u.body_torque_lossless(t_s) };
         t_s
     }
 
@@ -704,6 +768,18 @@ impl Powertrain {
     /// The wheel drive torques and the reaction torque on the body for the current state and
     /// wheel speeds: the outputs a host reads every step (the rest: [`Powertrain::detail_outputs`]).
     pub fn drive_outputs(&self, wheel_speed: &[f64; 4], out: &mut Outputs) {
+        // the kind of transmission decided once for all units (each branch specializes the pass)
+        if self.driveline_lossy {
+            self.drive_outputs_as(true, wheel_speed, out)
+        } else {
+            self.drive_outputs_as(false, wheel_speed, out)
+        }
+    }
+
+    /// [`Powertrain::drive_outputs`] for a `gear_lossy` (whether a transmission loses power)
+    /// known where it is inlined.
+    #[inline(always)]
+    fn drive_outputs_as(&self, gear_lossy: bool, wheel_speed: &[f64; 4], out: &mut Outputs) {
         // the units' reactions on the body, added in unit order
         let mut body = 0.0;
         for a in 0..2 {
@@ -712,12 +788,12 @@ impl Powertrain {
                 Axle::Unpowered => [0.0, 0.0],
                 Axle::Single(u) => {
                     // the shaft is both half-shafts: half its torque to each wheel
-                    let t = 0.5 * self.unit_drive(u, 0.5 * (w[0] + w[1]), &mut body);
+                    let t = 0.5 * Self::unit_drive(u, gear_lossy, 0.5 * (w[0] + w[1]), &mut body);
                     [t, t]
                 }
                 Axle::Dual([l, r]) => {
-                    let t_l = self.unit_drive(l, w[0], &mut body);
-                    [t_l, self.unit_drive(r, w[1], &mut body)]
+                    let t_l = Self::unit_drive(l, gear_lossy, w[0], &mut body);
+                    [t_l, Self::unit_drive(r, gear_lossy, w[1], &mut body)]
                 }
             };
             out.wheel_torque[2 * a] = t[0];
