@@ -149,15 +149,32 @@ impl Arbitration {
                 g
             }
         };
-        for i in 0..4 {
-            let u = select_active(distributed_nm[i], sc_nm[i], active[i]);
-            // the controller's own lag, not the driver filter's, while it acts on the wheel
-            let a = if active[i] { a_sc } else { a_dist };
-            let y = &mut self.y_nm[i];
-            *y = if a >= 1.0 { u } else { *y + a * (u - *y) };
-            if !y.is_finite() {
-                // A NaN request must not poison the filter for ever.
-                *y = 0.0;
+        let y = &mut self.y_nm;
+        if !active.contains(&true) {
+            // No controller acts (the usual case): every wheel selects its distributed torque and
+            // has the driver filter's gain, so the gain's test is made once for the four.
+            if a_dist >= 1.0 {
+                *y = *distributed_nm;
+            } else {
+                for i in 0..4 {
+                    y[i] += a_dist * (distributed_nm[i] - y[i]);
+                }
+            }
+        } else {
+            for i in 0..4 {
+                let u = select_active(distributed_nm[i], sc_nm[i], active[i]);
+                // the controller's own lag, not the driver filter's, while it acts on the wheel
+                let a = if active[i] { a_sc } else { a_dist };
+                y[i] = if a >= 1.0 { u } else { y[i] + a * (u - y[i]) };
+            }
+        }
+        // A NaN request must not poison the filter for ever. All four tested at once: x·0 is ±0
+        // for a finite x and NaN otherwise, so the sum is 0 only when every torque is finite.
+        if y[0] * 0.0 + y[1] * 0.0 + y[2] * 0.0 + y[3] * 0.0 != 0.0 {
+            for y in y.iter_mut() {
+                if !y.is_finite() {
+                    *y = 0.0;
+                }
             }
         }
         self.y_nm
@@ -343,5 +360,20 @@ mod tests {
         let mut arb = Arbitration::default();
         arb.step(&[f64::NAN; 4], &INACTIVE, 1e-3, &report_params());
         assert_eq!(arb.output(), [0.0; 4]);
+    }
+
+    #[test]
+    fn a_non_finite_wheel_is_reset_alone() {
+        // without and with an active controller, smoothed and passed through: only the wheel
+        // whose torque is not finite restarts at 0, the others are their own filters
+        for (sc, tau) in [(INACTIVE, 0.1), (INACTIVE, 0.0), ([-1.0, 50.0, -1.0, -1.0], 0.1)] {
+            let p = ArbitrationParams { tau_s: tau, tau_sc_s: tau };
+            let d = [100.0, 200.0, f64::INFINITY, 300.0];
+            let mut arb = Arbitration::default();
+            let y = arb.step(&d, &sc, 1e-3, &p);
+            let g = smoothing_gain(1e-3, tau);
+            let expect = |u: f64| if g >= 1.0 { u } else { g * u };
+            assert_eq!(y, [expect(100.0), expect(select(200.0, sc[1])), 0.0, expect(300.0)]);
+        }
     }
 }
