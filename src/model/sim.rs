@@ -286,7 +286,11 @@ impl Model {
         out.slip_control = sc.torque_nm;
         out.slip_report = sc.slip_report;
         let arbitrated = self.arbitration.step_active(&distributed, &sc.torque_nm, &sc.active, ts, &p.arbitration);
-        out.wheel_request = if inp.external_request { inp.torque_request } else { arbitrated };
+        if inp.external_request {
+            out.wheel_request = inp.torque_request;
+        } else {
+            out.wheel_request = arbitrated;
+        }
         self.powertrain.control_with(p, &out.wheel_request, &inp.derate, p_discharge, p_charge);
     }
 

@@ -167,7 +167,9 @@ fn slips(omega_radps: f64, wheel_radius_m: f64, v_mps: f64, min_speed_mps: f64) 
     let den_report = larger(v_mps.abs(), floor);
     // max(|ωR|, |v|, min) in either grouping (max is exact, and ignores a NaN in any position)
     let den = larger(v_wheel.abs(), den_report);
-    let finite = |s: f64| if s.is_finite() { s } else { 0.0 };
+    // s·0 is ±0 for a finite s and NaN otherwise: the test as float operations, which pair up in
+    // vector instructions (is_finite is an integer test on the bits)
+    let finite = |s: f64| if s * 0.0 == 0.0 { s } else { 0.0 };
     (finite(diff / den), finite(diff / den_report))
 }
 
