@@ -246,13 +246,18 @@ impl Model {
                 avail_per_wheel: [(0.5 * front_prop, 0.5 * front_regen), (0.5 * rear_prop, 0.5 * rear_regen)],
             };
             let fade = fade(inp.vx, p.vectoring.speed_dead_band_kmh);
-            self.yaw_control.step(true, yaw_ref, inp.yaw_rate, fade, &distributed, &plant, &p.yaw, ts)
+            let yaw = self.yaw_control.step(true, yaw_ref, inp.yaw_rate, fade, &distributed, &plant, &p.yaw, ts);
+            apply_shift(&mut distributed, yaw.shift_nm);
+            yaw
         } else {
-            self.yaw_control.idle(yaw_ref)
+            // the idle controller's shift is a constant 0: its subtraction from the left wheels
+            // folds away, only the right wheels' +0 (which turns a −0 into +0) remains
+            let yaw = self.yaw_control.idle(yaw_ref);
+            apply_shift(&mut distributed, yaw.shift_nm);
+            yaw
         };
         out.yaw_rate_ref = yaw.yaw_rate_ref;
         out.yaw_moment_request = yaw.moment_request;
-        apply_shift(&mut distributed, yaw.shift_nm);
         let geometry = Geometry {
             wheelbase_m: veh.wheelbase,
             mass_f2r: veh.mass_f2r,
