@@ -65,8 +65,13 @@ pub fn torque_availability(
     let w_min = params.min_wheel_speed_radps;
     let batt_prop = battery_torque_nm(battery_discharge_limit_w.max(0.0), wheel_speed_avg_radps, w_min);
     let batt_regen = battery_torque_nm(battery_charge_limit_w.min(0.0), wheel_speed_avg_radps, w_min);
-    let avail_prop = pt_avail_prop_nm.max(0.0).min(batt_prop);
-    let avail_regen = pt_avail_regen_nm.min(0.0).max(batt_regen);
+    // `.min(batt_prop)` and `.max(batt_regen)` as plain compares: the powertrain's side is never
+    // NaN after its max/min with 0, so only a NaN battery torque (0/0 at a zero limit and speed)
+    // needs f64::min/max's NaN rule, and it fails the compare: the powertrain's side, as there
+    // (and on a tie that side too, as the compiled min/max gave it)
+    let (pt_prop, pt_regen) = (pt_avail_prop_nm.max(0.0), pt_avail_regen_nm.min(0.0));
+    let avail_prop = if batt_prop < pt_prop { batt_prop } else { pt_prop };
+    let avail_regen = if batt_regen > pt_regen { batt_regen } else { pt_regen };
     let req = if accel_request.is_nan() { 0.0 } else { accel_request };
     let demand = req.max(0.0) * avail_prop - req.min(0.0) * avail_regen;
     TorqueAvailability {
@@ -191,5 +196,16 @@ mod tests {
         assert_eq!(battery_torque_nm(250e3, 2.0, q.min_wheel_speed_radps), 25e3);
         assert_eq!(battery_torque_nm(-75e3, 20.0, q.min_wheel_speed_radps), -3750.0);
         assert_eq!(mean_wheel_speed_radps([1.0, 2.0, 3.0, 6.0]), 3.0);
+    }
+
+    #[test]
+    fn a_nan_battery_torque_leaves_the_powertrain_limit() {
+        // zero limits at a standstill with no minimum speed: 0/0 for both battery torques
+        let q = AvailabilityParams { min_wheel_speed_radps: 0.0 };
+        let a = torque_availability(0.5, 400.0, -300.0, 0.0, 0.0, 0.0, &q);
+        assert_eq!((a.avail_prop_nm, a.avail_regen_nm), (400.0, -300.0));
+        // ties keep the powertrain's zero, as f64::min and max did
+        let a = torque_availability(0.5, 0.0, 0.0, -1.0, 1.0, 10.0, &q);
+        assert_eq!((a.avail_prop_nm.to_bits(), a.avail_regen_nm.to_bits()), (0f64.to_bits(), 0f64.to_bits()));
     }
 }
