@@ -170,7 +170,8 @@ impl Arbitration {
         }
         // A NaN request must not poison the filter for ever. All four tested at once: x·0 is ±0
         // for a finite x and NaN otherwise, so the sum is 0 only when every torque is finite.
-        if y[0] * 0.0 + y[1] * 0.0 + y[2] * 0.0 + y[3] * 0.0 != 0.0 {
+        // (summed as pairs of pairs, which is the order vector instructions add them in)
+        if (y[0] * 0.0 + y[2] * 0.0) + (y[1] * 0.0 + y[3] * 0.0) != 0.0 {
             for y in y.iter_mut() {
                 if !y.is_finite() {
                     *y = 0.0;
