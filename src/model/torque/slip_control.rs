@@ -265,16 +265,17 @@ impl SlipPid {
     /// `pd_scale` (in (0, 1]) multiplies the P and D gains: the speed schedule, [`pd_scale`].
     pub fn step_from(&mut self, w: &WheelSlip, dt_s: f64, params: &SlipControlParams, pd_scale: f64) -> f64 {
         let gains = PdGains::new(checked_gain(pd_scale), params);
-        self.step_checked(w, checked_dt(dt_s), params, &gains).unwrap_or(SC_INACTIVE)
+        let w = WheelSlip { slip: if w.slip.is_nan() { 0.0 } else { w.slip }, ..*w };
+        self.step_checked(&w, checked_dt(dt_s), params, &gains).unwrap_or(SC_INACTIVE)
     }
 
     /// [`SlipPid::step_from`] with the step `dt` ([`checked_dt`]) and the P and D gains
-    /// ([`PdGains`], of a [`checked_gain`] scale) already checked: what [`SlipControl::step`]
-    /// calls, having checked them once per tick. `None` = inactive.
+    /// ([`PdGains`], of a [`checked_gain`] scale) already checked, and a slip that is not NaN
+    /// (a NaN slip counts as 0: [`SlipControl::step`]'s slips are finite): what
+    /// [`SlipControl::step`] calls, having checked them once per tick. `None` = inactive.
     #[inline]
     fn step_checked(&mut self, w: &WheelSlip, dt: f64, params: &SlipControlParams, gains: &PdGains) -> Option<f64> {
         let WheelSlip { slip, allowed, request_nm, applied_nm } = *w;
-        let slip = if slip.is_nan() { 0.0 } else { slip };
         if request_nm.is_nan() || request_nm <= 0.0 {
             self.clear();
             return None;
@@ -288,8 +289,9 @@ impl SlipPid {
         if !self.engaged {
             // Engage on too much slip, or (`SC.EngageOnRate`) as soon as the P and D parts ask
             // for a cut: a wheel whose slip rises fast is cut before it overshoots the band.
+            // (a NaN e fails both: e > 0 and, through p, p + d > 0)
             let predicted = params.engage_on_rate && p + d > 0.0;
-            if e.is_nan() || !(e > 0.0 || predicted) {
+            if !(e > 0.0 || predicted) {
                 if params.engage_on_rate {
                     self.prev_slip = Some(slip);
                 }
