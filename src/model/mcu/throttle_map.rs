@@ -405,12 +405,15 @@ impl AxisCell {
     /// [`locate`] of `x` on `axis`: in the cell `hint` holds when `x` is still in it (the same
     /// cell as the search's, and the same fraction: the same operations on the same nodes),
     /// else the search's, which `hint` then keeps.
+    ///
+    /// `axis` gives the nodes: read only on a miss (a hit reads nothing of the axis).
     #[inline(always)]
-    fn locate(axis: &[f64], x: f64, hint: &std::cell::Cell<AxisCell>) -> (usize, f64) {
+    fn locate<'a>(axis: impl FnOnce() -> &'a [f64], x: f64, hint: &std::cell::Cell<AxisCell>) -> (usize, f64) {
         let c = hint.get();
         if c.lo <= x && x < c.hi {
             return (c.i, ((x - c.start) / c.width).clamp(0.0, 1.0));
         }
+        let axis = axis();
         let (i, t) = locate(axis, x, usize::MAX);
         hint.set(AxisCell::of(axis, i));
         (i, t)
@@ -500,8 +503,8 @@ impl ThrottleMap {
     pub fn lookup(&self, pedal: f64, speed_kmh: f64) -> f64 {
         let p = if pedal.is_nan() { 0.0 } else { pedal.clamp(0.0, 1.0) };
         let v = if speed_kmh.is_nan() { 0.0 } else { within(speed_kmh, 0.0, self.speed_max_kmh) };
-        let (j, tp) = AxisCell::locate(&self.pedal, p, &self.hint.0[0]);
-        let (i, tv) = AxisCell::locate(&self.speed_kmh, v, &self.hint.0[1]);
+        let (j, tp) = AxisCell::locate(|| &self.pedal, p, &self.hint.0[0]);
+        let (i, tv) = AxisCell::locate(|| &self.speed_kmh, v, &self.hint.0[1]);
         let MapCell { corners: c, bounds } = &self.cells[j * (self.speed_kmh.len() - 1) + i];
         let r0 = lerp_ab_within(c[0], c[1], tv, bounds[0]);
         let r1 = lerp_ab_within(c[2], c[3], tv, bounds[1]);
@@ -938,7 +941,7 @@ mod tests {
                 let kept = (0..axis.len() - 1).map(|i| AxisCell::of(axis, i));
                 for cell in kept.chain([AxisCell::default()]) {
                     let hint = std::cell::Cell::new(cell);
-                    let got = AxisCell::locate(axis, x, &hint);
+                    let got = AxisCell::locate(|| axis, x, &hint);
                     assert!(got.0 == want.0 && got.1.to_bits() == want.1.to_bits(), "{axis:?} {x} {}", cell.i);
                     assert_eq!(hint.get().i, want.0);
                 }
