@@ -14,7 +14,7 @@ use super::snapshot::{Reader, Snapshot, Writer};
 use super::torque::arbitration::Arbitration;
 use super::torque::brake::{blend, requests as brake_requests, BrakeInputs, BrakeVehicle};
 use super::torque::distribution::distribute;
-use super::torque::reference_speed::{reference_speeds, BodyMotion, Geometry, RefSpeedMode};
+use super::torque::reference_speed::{reference_speeds, road_wheel_angle, BodyMotion, Geometry, RefSpeedMode};
 use super::torque::slip_control::{SlipControl, SlipInputs};
 use super::torque::split::{degraded_split, deliverable, regen_split_by_load, torque_split, AxleLoad};
 use super::torque::vectoring::{torque_vectoring, L2rRatios, VectoringScale};
@@ -234,7 +234,11 @@ impl Model {
         out.l2r_front = l2r.front;
         out.l2r_rear = l2r.rear;
         let mut distributed = distribute(demand, f2r, l2r.front, l2r.rear);
-        let delta = if veh.steering_ratio > 0.0 { inp.steering_wheel_angle / veh.steering_ratio } else { 0.0 };
+        // the same quotient as the reference speeds' road-wheel angle (formed once: the angle and
+        // the ratio are read once, before the yaw controller's call)
+        let (swa, steering_ratio) = (inp.steering_wheel_angle, veh.steering_ratio);
+        let swa_road = road_wheel_angle(swa, steering_ratio);
+        let delta = if steering_ratio > 0.0 { swa_road } else { 0.0 };
         let yaw_ref = reference_yaw_rate(inp.vx, delta, veh.wheelbase, &p.yaw);
         // the plant and the fade-in only for a closed loop that is on
         let yaw = if closed_loop {
@@ -262,15 +266,11 @@ impl Model {
             wheelbase_m: veh.wheelbase,
             mass_f2r: veh.mass_f2r,
             track_m: veh.track_width,
-            steering_ratio: veh.steering_ratio,
+            steering_ratio,
             max_steering_angle_rad: veh.max_steering_angle,
         };
-        let body = BodyMotion {
-            vx_mps: inp.vx,
-            vy_mps: inp.vy,
-            yaw_rate_radps: inp.yaw_rate,
-            steering_wheel_angle_rad: inp.steering_wheel_angle,
-        };
+        let body =
+            BodyMotion { vx_mps: inp.vx, vy_mps: inp.vy, yaw_rate_radps: inp.yaw_rate, steering_wheel_angle_rad: swa };
         let mode = RefSpeedMode::from_i32(p.ref_speed.mode).unwrap_or(RefSpeedMode::Measured);
         let ref_speed = reference_speeds(mode, &body, &geometry);
         out.ref_speed = ref_speed;

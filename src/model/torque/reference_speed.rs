@@ -89,6 +89,13 @@ pub struct BodyMotion {
     pub steering_wheel_angle_rad: f64,
 }
 
+/// Road-wheel angle [rad] of the steering-wheel angle `swa_rad` [rad] at `steering_ratio` [-]
+/// (1 when not > 0), before the limit to `Max_steering_angle`.
+#[inline(always)]
+pub fn road_wheel_angle(swa_rad: f64, steering_ratio: f64) -> f64 {
+    swa_rad / if steering_ratio > 0.0 { steering_ratio } else { 1.0 }
+}
+
 /// Reference ground speed [m/s] of each wheel (FL, FR, RL, RR) along its heading.
 /// No allocation; NaN geometry or motion gives NaN speeds only where it enters (the slip then
 /// counts as 0, see `slip_control::wheel_slip`).
@@ -102,9 +109,8 @@ pub fn reference_speeds(mode: RefSpeedMode, m: &BodyMotion, g: &Geometry) -> [f6
     let l = g.wheelbase_m;
     let lr = l * g.mass_f2r;
     let lf = l - lr;
-    let ratio = if g.steering_ratio > 0.0 { g.steering_ratio } else { 1.0 };
     let dmax = g.max_steering_angle_rad.abs();
-    let delta = super::clamp_ordered(m.steering_wheel_angle_rad / ratio, -dmax, dmax);
+    let delta = super::clamp_ordered(road_wheel_angle(m.steering_wheel_angle_rad, g.steering_ratio), -dmax, dmax);
     let (r, vy) = match mode {
         RefSpeedMode::Kinematic if l > 0.0 => {
             let r = vx * delta.tan() / l;
