@@ -440,8 +440,13 @@ impl SlipControl {
         // fixed gains formed once
         let fixed = PdGains::new(1.0, params);
         let gains = |s: f64| if schedule { PdGains::new(checked_gain(s), params) } else { fixed };
-        // each wheel's gains formed here, so the wheels do not test the schedule again
-        let wheel_gains: [PdGains; 4] = if schedule { scale.map(gains) } else { [fixed; 4] };
+        // scheduled, each wheel's gains formed here; fixed, the wheels take the one pair (an array
+        // of four copies would be four pairs of values the tick holds, on the stack)
+        let scheduled: Option<[PdGains; 4]> = if schedule { Some(scale.map(gains)) } else { None };
+        let wheel_gains = |i: usize| match &scheduled {
+            Some(g) => g[i],
+            None => fixed,
+        };
         let dt = checked_dt(dt_s);
         let allowed = allowed_slip(inputs.pedal, params);
         // each axle written out with constant wheel indices (no loop): the per-wheel values stay
@@ -451,7 +456,8 @@ impl SlipControl {
         out
     }
 
-    /// The controllers of one axle (0 front, 1 rear) with `n_motor` motors in a tick.
+    /// The controllers of one axle (0 front, 1 rear) with `n_motor` motors in a tick;
+    /// `wheel_gains` gives a wheel's P and D gains, `gains` those of a scale.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn axle(
@@ -461,7 +467,7 @@ impl SlipControl {
         inputs: &SlipInputs,
         slip: &[f64; 4],
         scale: &[f64; 4],
-        wheel_gains: &[PdGains; 4],
+        wheel_gains: &impl Fn(usize) -> PdGains,
         gains: &impl Fn(f64) -> PdGains,
         allowed: f64,
         dt: f64,
@@ -491,9 +497,9 @@ impl SlipControl {
             }
             _ => {
                 let wl = WheelSlip { slip: slip[l], allowed, request_nm: req[l], applied_nm: app[l] };
-                (out.torque_nm[l], out.active[l]) = wheel(&mut self.pid[l], &wl, dt, params, &wheel_gains[l]);
+                (out.torque_nm[l], out.active[l]) = wheel(&mut self.pid[l], &wl, dt, params, &wheel_gains(l));
                 let wr = WheelSlip { slip: slip[r], allowed, request_nm: req[r], applied_nm: app[r] };
-                (out.torque_nm[r], out.active[r]) = wheel(&mut self.pid[r], &wr, dt, params, &wheel_gains[r]);
+                (out.torque_nm[r], out.active[r]) = wheel(&mut self.pid[r], &wr, dt, params, &wheel_gains(r));
             }
         }
     }
@@ -865,6 +871,24 @@ mod tests {
             pedal: 0.5,
             request_nm,
             applied_nm: request_nm,
+        }
+    }
+
+    #[test]
+    fn scheduled_gains_are_each_wheels_own() {
+        // both axles with two motors, each wheel's P and D scaled by its own speed
+        let p = SlipControlParams { gain_schedule_speed_mps: 20.0, ..pinned_params() };
+        let w = |s: f64| 10.0 / (1.0 - s) / R;
+        let slips = [0.3, 0.2, 0.25, 0.15];
+        let req = [300.0, 500.0, 600.0, 700.0];
+        let inp = inputs(slips.map(w), req);
+        let out = SlipControl::default().step(&inp, [2, 2], &p, DT);
+        let allowed = allowed_slip(0.5, &p);
+        for i in 0..4 {
+            let ws = WheelSlip { slip: out.slip[i], allowed, request_nm: req[i], applied_nm: req[i] };
+            let k = pd_scale(w(slips[i]) * R, &p);
+            assert!(k < 1.0);
+            assert_eq!(out.torque_nm[i], SlipPid::default().step_from(&ws, DT, &p, k), "wheel {i}");
         }
     }
 
