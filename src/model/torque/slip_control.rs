@@ -159,12 +159,12 @@ fn slips(omega_radps: f64, wheel_radius_m: f64, v_mps: f64, min_speed_mps: f64) 
     let v_wheel = omega_radps * wheel_radius_m;
     let diff = v_wheel - v_mps;
     // The maxima as plain compares (one instruction each, where f64::max also handles a NaN
-    // in its second operand): a NaN floor counts as −∞ (max ignores it), so the second operand
-    // is never NaN; only for a NaN v, whose slips are 0 anyway, do the results differ. The
-    // sign of a zero denominator does not matter either: the slip is then not finite, so 0.
-    let floor = if min_speed_mps.is_nan() { f64::NEG_INFINITY } else { min_speed_mps };
+    // in its second operand): a NaN floor fails `floor > |v|`, so it counts as −∞ (max ignores
+    // it); only for a NaN v, whose slips are 0 anyway, do the results differ. The sign of a
+    // zero denominator does not matter either: the slip is then not finite, so 0.
+    let floor = min_speed_mps;
     let larger = |a: f64, b: f64| if a > b { a } else { b };
-    let den_report = larger(v_mps.abs(), floor);
+    let den_report = if floor > v_mps.abs() { floor } else { v_mps.abs() };
     // max(|ωR|, |v|, min) in either grouping (max is exact, and ignores a NaN in any position)
     let den = larger(v_wheel.abs(), den_report);
     // s·0 is ±0 for a finite s and NaN otherwise: the test as float operations, which pair up in
