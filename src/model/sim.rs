@@ -14,7 +14,7 @@ use super::snapshot::{Reader, Snapshot, Writer};
 use super::torque::arbitration::Arbitration;
 use super::torque::brake::{blend, requests as brake_requests, BrakeInputs, BrakeVehicle};
 use super::torque::distribution::distribute;
-use super::torque::reference_speed::{reference_speeds, BodyMotion, Geometry, RefSpeedMode};
+use super::torque::reference_speed::{reference_speeds, road_wheel_angle, BodyMotion, Geometry, RefSpeedMode};
 use super::torque::slip_control::{SlipControl, SlipInputs};
 use super::torque::split::{degraded_split, deliverable, regen_split_by_load, torque_split, AxleLoad};
 use super::torque::vectoring::{torque_vectoring, L2rRatios, VectoringScale};
@@ -234,7 +234,11 @@ impl Model {
         out.l2r_front = l2r.front;
         out.l2r_rear = l2r.rear;
         let mut distributed = distribute(demand, f2r, l2r.front, l2r.rear);
-        let delta = if veh.steering_ratio > 0.0 { inp.steering_wheel_angle / veh.steering_ratio } else { 0.0 };
+        // the same quotient as the reference speeds' road-wheel angle (formed once: the angle and
+        // the ratio are read once, before the yaw controller's call)
+        let (swa, steering_ratio) = (inp.steering_wheel_angle, veh.steering_ratio);
+        let swa_road = road_wheel_angle(swa, steering_ratio);
+        let delta = if steering_ratio > 0.0 { swa_road } else { 0.0 };
         let yaw_ref = reference_yaw_rate(inp.vx, delta, veh.wheelbase, &p.yaw);
         // the plant and the fade-in only for a closed loop that is on
         let yaw = if closed_loop {
@@ -246,26 +250,27 @@ impl Model {
                 avail_per_wheel: [(0.5 * front_prop, 0.5 * front_regen), (0.5 * rear_prop, 0.5 * rear_regen)],
             };
             let fade = fade(inp.vx, p.vectoring.speed_dead_band_kmh);
-            self.yaw_control.step(true, yaw_ref, inp.yaw_rate, fade, &distributed, &plant, &p.yaw, ts)
+            let yaw = self.yaw_control.step(true, yaw_ref, inp.yaw_rate, fade, &distributed, &plant, &p.yaw, ts);
+            apply_shift(&mut distributed, yaw.shift_nm);
+            yaw
         } else {
-            self.yaw_control.idle(yaw_ref)
+            // the idle controller's shift is a constant 0: its subtraction from the left wheels
+            // folds away, only the right wheels' +0 (which turns a −0 into +0) remains
+            let yaw = self.yaw_control.idle(yaw_ref);
+            apply_shift(&mut distributed, yaw.shift_nm);
+            yaw
         };
         out.yaw_rate_ref = yaw.yaw_rate_ref;
         out.yaw_moment_request = yaw.moment_request;
-        apply_shift(&mut distributed, yaw.shift_nm);
         let geometry = Geometry {
             wheelbase_m: veh.wheelbase,
             mass_f2r: veh.mass_f2r,
             track_m: veh.track_width,
-            steering_ratio: veh.steering_ratio,
+            steering_ratio,
             max_steering_angle_rad: veh.max_steering_angle,
         };
-        let body = BodyMotion {
-            vx_mps: inp.vx,
-            vy_mps: inp.vy,
-            yaw_rate_radps: inp.yaw_rate,
-            steering_wheel_angle_rad: inp.steering_wheel_angle,
-        };
+        let body =
+            BodyMotion { vx_mps: inp.vx, vy_mps: inp.vy, yaw_rate_radps: inp.yaw_rate, steering_wheel_angle_rad: swa };
         let mode = RefSpeedMode::from_i32(p.ref_speed.mode).unwrap_or(RefSpeedMode::Measured);
         let ref_speed = reference_speeds(mode, &body, &geometry);
         out.ref_speed = ref_speed;
@@ -286,7 +291,11 @@ impl Model {
         out.slip_control = sc.torque_nm;
         out.slip_report = sc.slip_report;
         let arbitrated = self.arbitration.step_active(&distributed, &sc.torque_nm, &sc.active, ts, &p.arbitration);
-        out.wheel_request = if inp.external_request { inp.torque_request } else { arbitrated };
+        if inp.external_request {
+            out.wheel_request = inp.torque_request;
+        } else {
+            out.wheel_request = arbitrated;
+        }
         self.powertrain.control_with(p, &out.wheel_request, &inp.derate, p_discharge, p_charge);
     }
 

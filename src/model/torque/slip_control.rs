@@ -159,15 +159,17 @@ fn slips(omega_radps: f64, wheel_radius_m: f64, v_mps: f64, min_speed_mps: f64) 
     let v_wheel = omega_radps * wheel_radius_m;
     let diff = v_wheel - v_mps;
     // The maxima as plain compares (one instruction each, where f64::max also handles a NaN
-    // in its second operand): a NaN floor counts as −∞ (max ignores it), so the second operand
-    // is never NaN; only for a NaN v, whose slips are 0 anyway, do the results differ. The
-    // sign of a zero denominator does not matter either: the slip is then not finite, so 0.
-    let floor = if min_speed_mps.is_nan() { f64::NEG_INFINITY } else { min_speed_mps };
+    // in its second operand): a NaN floor fails `floor > |v|`, so it counts as −∞ (max ignores
+    // it); only for a NaN v, whose slips are 0 anyway, do the results differ. The sign of a
+    // zero denominator does not matter either: the slip is then not finite, so 0.
+    let floor = min_speed_mps;
     let larger = |a: f64, b: f64| if a > b { a } else { b };
-    let den_report = larger(v_mps.abs(), floor);
+    let den_report = if floor > v_mps.abs() { floor } else { v_mps.abs() };
     // max(|ωR|, |v|, min) in either grouping (max is exact, and ignores a NaN in any position)
     let den = larger(v_wheel.abs(), den_report);
-    let finite = |s: f64| if s.is_finite() { s } else { 0.0 };
+    // s·0 is ±0 for a finite s and NaN otherwise: the test as float operations, which pair up in
+    // vector instructions (is_finite is an integer test on the bits)
+    let finite = |s: f64| if s * 0.0 == 0.0 { s } else { 0.0 };
     (finite(diff / den), finite(diff / den_report))
 }
 
@@ -263,16 +265,17 @@ impl SlipPid {
     /// `pd_scale` (in (0, 1]) multiplies the P and D gains: the speed schedule, [`pd_scale`].
     pub fn step_from(&mut self, w: &WheelSlip, dt_s: f64, params: &SlipControlParams, pd_scale: f64) -> f64 {
         let gains = PdGains::new(checked_gain(pd_scale), params);
-        self.step_checked(w, checked_dt(dt_s), params, &gains).unwrap_or(SC_INACTIVE)
+        let w = WheelSlip { slip: if w.slip.is_nan() { 0.0 } else { w.slip }, ..*w };
+        self.step_checked(&w, checked_dt(dt_s), params, &gains).unwrap_or(SC_INACTIVE)
     }
 
     /// [`SlipPid::step_from`] with the step `dt` ([`checked_dt`]) and the P and D gains
-    /// ([`PdGains`], of a [`checked_gain`] scale) already checked: what [`SlipControl::step`]
-    /// calls, having checked them once per tick. `None` = inactive.
+    /// ([`PdGains`], of a [`checked_gain`] scale) already checked, and a slip that is not NaN
+    /// (a NaN slip counts as 0: [`SlipControl::step`]'s slips are finite): what
+    /// [`SlipControl::step`] calls, having checked them once per tick. `None` = inactive.
     #[inline]
     fn step_checked(&mut self, w: &WheelSlip, dt: f64, params: &SlipControlParams, gains: &PdGains) -> Option<f64> {
         let WheelSlip { slip, allowed, request_nm, applied_nm } = *w;
-        let slip = if slip.is_nan() { 0.0 } else { slip };
         if request_nm.is_nan() || request_nm <= 0.0 {
             self.clear();
             return None;
@@ -286,8 +289,9 @@ impl SlipPid {
         if !self.engaged {
             // Engage on too much slip, or (`SC.EngageOnRate`) as soon as the P and D parts ask
             // for a cut: a wheel whose slip rises fast is cut before it overshoots the band.
+            // (a NaN e fails both: e > 0 and, through p, p + d > 0)
             let predicted = params.engage_on_rate && p + d > 0.0;
-            if e.is_nan() || !(e > 0.0 || predicted) {
+            if !(e > 0.0 || predicted) {
                 if params.engage_on_rate {
                     self.prev_slip = Some(slip);
                 }
@@ -436,8 +440,13 @@ impl SlipControl {
         // fixed gains formed once
         let fixed = PdGains::new(1.0, params);
         let gains = |s: f64| if schedule { PdGains::new(checked_gain(s), params) } else { fixed };
-        // each wheel's gains formed here, so the wheels do not test the schedule again
-        let wheel_gains: [PdGains; 4] = if schedule { scale.map(gains) } else { [fixed; 4] };
+        // scheduled, each wheel's gains formed here; fixed, the wheels take the one pair (an array
+        // of four copies would be four pairs of values the tick holds, on the stack)
+        let scheduled: Option<[PdGains; 4]> = if schedule { Some(scale.map(gains)) } else { None };
+        let wheel_gains = |i: usize| match &scheduled {
+            Some(g) => g[i],
+            None => fixed,
+        };
         let dt = checked_dt(dt_s);
         let allowed = allowed_slip(inputs.pedal, params);
         // each axle written out with constant wheel indices (no loop): the per-wheel values stay
@@ -447,7 +456,8 @@ impl SlipControl {
         out
     }
 
-    /// The controllers of one axle (0 front, 1 rear) with `n_motor` motors in a tick.
+    /// The controllers of one axle (0 front, 1 rear) with `n_motor` motors in a tick;
+    /// `wheel_gains` gives a wheel's P and D gains, `gains` those of a scale.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn axle(
@@ -457,7 +467,7 @@ impl SlipControl {
         inputs: &SlipInputs,
         slip: &[f64; 4],
         scale: &[f64; 4],
-        wheel_gains: &[PdGains; 4],
+        wheel_gains: &impl Fn(usize) -> PdGains,
         gains: &impl Fn(f64) -> PdGains,
         allowed: f64,
         dt: f64,
@@ -487,9 +497,9 @@ impl SlipControl {
             }
             _ => {
                 let wl = WheelSlip { slip: slip[l], allowed, request_nm: req[l], applied_nm: app[l] };
-                (out.torque_nm[l], out.active[l]) = wheel(&mut self.pid[l], &wl, dt, params, &wheel_gains[l]);
+                (out.torque_nm[l], out.active[l]) = wheel(&mut self.pid[l], &wl, dt, params, &wheel_gains(l));
                 let wr = WheelSlip { slip: slip[r], allowed, request_nm: req[r], applied_nm: app[r] };
-                (out.torque_nm[r], out.active[r]) = wheel(&mut self.pid[r], &wr, dt, params, &wheel_gains[r]);
+                (out.torque_nm[r], out.active[r]) = wheel(&mut self.pid[r], &wr, dt, params, &wheel_gains(r));
             }
         }
     }
@@ -861,6 +871,24 @@ mod tests {
             pedal: 0.5,
             request_nm,
             applied_nm: request_nm,
+        }
+    }
+
+    #[test]
+    fn scheduled_gains_are_each_wheels_own() {
+        // both axles with two motors, each wheel's P and D scaled by its own speed
+        let p = SlipControlParams { gain_schedule_speed_mps: 20.0, ..pinned_params() };
+        let w = |s: f64| 10.0 / (1.0 - s) / R;
+        let slips = [0.3, 0.2, 0.25, 0.15];
+        let req = [300.0, 500.0, 600.0, 700.0];
+        let inp = inputs(slips.map(w), req);
+        let out = SlipControl::default().step(&inp, [2, 2], &p, DT);
+        let allowed = allowed_slip(0.5, &p);
+        for i in 0..4 {
+            let ws = WheelSlip { slip: out.slip[i], allowed, request_nm: req[i], applied_nm: req[i] };
+            let k = pd_scale(w(slips[i]) * R, &p);
+            assert!(k < 1.0);
+            assert_eq!(out.torque_nm[i], SlipPid::default().step_from(&ws, DT, &p, k), "wheel {i}");
         }
     }
 
