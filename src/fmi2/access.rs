@@ -73,11 +73,16 @@ impl Instance {
         // them first (only a model has them: before initialization every output is current)
         let stale = self.details_dirty && self.model.is_some();
         let vars = self.model.as_ref().map_or(&self.vars, |m| &m.vars);
-        for (i, (&vr, o)) in vrs.iter().zip(out.iter_mut()).enumerate() {
+        let n = vrs.len().min(out.len());
+        let mut each = vrs.iter().zip(out.iter_mut());
+        while let Some((&vr, o)) = each.next() {
             match g::REAL_SLOT.get(vr as usize) {
                 Some(slot) if !(stale && slot.deferred) => *o = read_real(vars, slot),
-                // the values read so far stay as they are: the refresh does not change them
-                Some(_) => return self.get_real_refreshed(&vrs[i..], &mut out[i..]),
+                Some(_) => {
+                    // the values read so far stay as they are: the refresh does not change them
+                    let i = n - each.len() - 1;
+                    return self.get_real_refreshed(&vrs[i..], &mut out[i..]);
+                }
                 None => return Err(self.unknown_real(vr)),
             }
         }
