@@ -789,6 +789,36 @@ fn rust_code(vars: &[Resolved], guid: &str) -> String {
         let _ = writeln!(s, "    {slot},");
     }
     let _ = writeln!(s, "];");
+    // what the FMI layer's pointer access relies on, checked by the compiler: every offset is
+    // aligned and inside Vars, and every path is an f64 or an element of an [f64; N] (not of a
+    // Vec or another indexable type)
+    let _ = writeln!(s, "const _: () = {{");
+    let _ = writeln!(s, "    let mut i = 0;");
+    let _ = writeln!(s, "    while i < REAL_SLOT.len() {{");
+    let _ = writeln!(s, "        let f = REAL_SLOT[i].field;");
+    let _ = writeln!(
+        s,
+        "        assert!(f % core::mem::align_of::<f64>() == 0 && f + F64 <= core::mem::size_of::<Vars>());"
+    );
+    let _ = writeln!(s, "        i += 1;\n    }}\n}};");
+    let _ = writeln!(s, "/// Never called: type-checks every Real's path as REAL_SLOT takes it.");
+    let _ = writeln!(s, "#[allow(dead_code)]");
+    let _ = writeln!(s, "fn real_slot_types(v: &Vars) {{");
+    let _ = writeln!(s, "    fn array<const N: usize>(_: &[f64; N]) {{}}");
+    let mut arrays: Vec<&str> = Vec::new();
+    for r in vars.iter().filter(|r| r.v.ty == "Real") {
+        match r.v.rust.strip_suffix(']').and_then(|p| p.rsplit_once('[')) {
+            Some((array, _)) if !arrays.contains(&array) => {
+                arrays.push(array);
+                let _ = writeln!(s, "    array(&v.{array});");
+            }
+            Some(_) => {}
+            None => {
+                let _ = writeln!(s, "    let _: &f64 = &v.{};", r.v.rust);
+            }
+        }
+    }
+    let _ = writeln!(s, "}}");
     // get
     for ty in TYPES {
         let lower = ty.to_lowercase();
@@ -835,8 +865,8 @@ fn rust_code(vars: &[Resolved], guid: &str) -> String {
         }
         let _ = writeln!(s, "        _ => {{}}\n    }}\n}}");
     }
-    // the hot path of fmi2GetReal / fmi2SetReal: one match on the value reference (dense per
-    // type, so one jump table), without the detour through REAL_INDEX
+    // the dispatch by value reference (dense per type, so one jump table): what the tests check
+    // REAL_SLOT against, and a second type check of every Real's path as f64
     let reals: Vec<&Resolved> = vars.iter().filter(|r| r.v.ty == "Real").collect();
     let _ = writeln!(s, "/// Value of the Real variable with value reference `vr`; None for an unknown one.");
     let _ = writeln!(s, "#[inline]");

@@ -23,17 +23,24 @@ fn fast_settable(vr: Fmi2ValueReference, x: f64) -> bool {
 }
 
 /// The value of the Real variable of `slot` in `vars`.
+///
+/// # Safety
+/// `slot` must be an entry of the generated `REAL_SLOT`: its `field` is the `offset_of!` of an
+/// f64 field or an element of an `[f64; N]` field of Vars (the generated code checks both types
+/// and that every offset is aligned and inside Vars, at compile time).
 #[inline]
-fn read_real(vars: &Vars, slot: &RealSlot) -> f64 {
-    // SAFETY: `slot.field` is the `offset_of!` of an f64 field (or f64 array element) of Vars,
-    // generated from the same field paths get_real_vr reads as f64; in bounds and aligned.
+unsafe fn read_real(vars: &Vars, slot: &RealSlot) -> f64 {
+    // SAFETY: the caller's contract: an aligned f64 inside `*vars`.
     unsafe { (vars as *const Vars).cast::<u8>().add(slot.field).cast::<f64>().read() }
 }
 
 /// Sets the Real variable of `slot` in `vars` to `x`.
+///
+/// # Safety
+/// As [`read_real`]; the pointer comes from the exclusive borrow of `vars`.
 #[inline]
-fn write_real(vars: &mut Vars, slot: &RealSlot, x: f64) {
-    // SAFETY: as read_real; the pointer comes from the exclusive borrow of `vars`.
+unsafe fn write_real(vars: &mut Vars, slot: &RealSlot, x: f64) {
+    // SAFETY: the caller's contract: an aligned f64 inside `*vars`.
     unsafe { (vars as *mut Vars).cast::<u8>().add(slot.field).cast::<f64>().write(x) }
 }
 
@@ -65,7 +72,7 @@ impl Instance {
         Ok(())
     }
 
-    // inlined into fmi2GetReal, as it was before the deferred outputs' slow path
+    // inlined into fmi2GetReal: the real-time path makes one call less
     #[inline(always)]
     pub fn get_real(&mut self, vrs: &[Fmi2ValueReference], out: &mut [f64]) -> R {
         self.prepare_get("fmi2GetReal")?;
@@ -77,10 +84,14 @@ impl Instance {
         let mut each = vrs.iter().zip(out.iter_mut());
         while let Some((&vr, o)) = each.next() {
             match g::REAL_SLOT.get(vr as usize) {
-                Some(slot) if !(stale && slot.deferred) => *o = read_real(vars, slot),
+                // SAFETY: a REAL_SLOT entry
+                Some(slot) if !(stale && slot.deferred) => *o = unsafe { read_real(vars, slot) },
                 Some(_) => {
-                    // the values read so far stay as they are: the refresh does not change them
+                    // the values read so far stay as they are: the refresh does not change them.
+                    // `each` is the plain zip of the two slices, so its remaining length gives
+                    // the position of this value
                     let i = n - each.len() - 1;
+                    debug_assert_eq!(vrs[i], vr);
                     return self.get_real_refreshed(&vrs[i..], &mut out[i..]);
                 }
                 None => return Err(self.unknown_real(vr)),
@@ -101,7 +112,8 @@ impl Instance {
         let vars = self.model.as_ref().map_or(&self.vars, |m| &m.vars);
         for (&vr, o) in vrs.iter().zip(out.iter_mut()) {
             match g::REAL_SLOT.get(vr as usize) {
-                Some(slot) => *o = read_real(vars, slot),
+                // SAFETY: a REAL_SLOT entry
+                Some(slot) => *o = unsafe { read_real(vars, slot) },
                 None => return Err(self.unknown_real(vr)),
             }
         }
@@ -197,7 +209,8 @@ impl Instance {
                 for (vr, x) in vrs.iter().zip(vals) {
                     if let Some(slot) = g::REAL_SLOT.get(*vr as usize) {
                         self.host_set[slot.index] = true;
-                        write_real(&mut m.vars, slot, *x);
+                        // SAFETY: a REAL_SLOT entry
+                        unsafe { write_real(&mut m.vars, slot, *x) };
                     }
                 }
                 return Ok(FMI2_OK);
@@ -344,10 +357,12 @@ mod tests {
         for (vr, slot) in g::REAL_SLOT.iter().enumerate() {
             let vr = vr as u32;
             let x = 1000.0 + vr as f64;
-            write_real(&mut v, slot, x);
+            // SAFETY: a REAL_SLOT entry
+            unsafe { write_real(&mut v, slot, x) };
             assert_eq!(g::get_real_vr(&v, vr), Some(x), "vr {vr}");
             g::set_real_vr(&mut v, vr, -x);
-            assert_eq!(read_real(&v, slot), -x, "vr {vr}");
+            // SAFETY: a REAL_SLOT entry
+            assert_eq!(unsafe { read_real(&v, slot) }, -x, "vr {vr}");
             let info = &VARIABLES[slot.index];
             assert_eq!((info.vr, info.ty), (vr, VarType::Real));
             if info.causality == Causality::Input {
@@ -392,7 +407,8 @@ mod tests {
                     full.do_step(t, 1e-3).unwrap();
                     deferred.do_step_deferred(t, 1e-3).unwrap();
                     for (vr, slot) in g::REAL_SLOT.iter().enumerate() {
-                        let (a, b) = (read_real(&full.vars, slot), read_real(&deferred.vars, slot));
+                        // SAFETY: REAL_SLOT entries
+                        let (a, b) = unsafe { (read_real(&full.vars, slot), read_real(&deferred.vars, slot)) };
                         if !slot.deferred {
                             assert_eq!(a.to_bits(), b.to_bits(), "{layout} vr {vr} {}", VARIABLES[slot.index].name);
                         }
@@ -400,7 +416,8 @@ mod tests {
                     if n % 7 == 0 {
                         deferred.refresh_detail_outputs();
                         for (vr, slot) in g::REAL_SLOT.iter().enumerate() {
-                            let (a, b) = (read_real(&full.vars, slot), read_real(&deferred.vars, slot));
+                            // SAFETY: REAL_SLOT entries
+                            let (a, b) = unsafe { (read_real(&full.vars, slot), read_real(&deferred.vars, slot)) };
                             assert_eq!(a.to_bits(), b.to_bits(), "{layout} vr {vr} {}", VARIABLES[slot.index].name);
                         }
                     }

@@ -11,8 +11,16 @@ use crate::model::snapshot::{Reader, Writer};
 
 impl Instance {
     /// The whole instance as bytes (FMU state): the FMI state, the host-set and warned flags, the
-    /// start time, every variable and the model's dynamic state (`crate::fmu::state`).
-    pub fn save_state(&self) -> Vec<u8> {
+    /// start time, every variable and the model's dynamic state (`crate::fmu::state`). The
+    /// deferred outputs are brought up to date first, so the bytes of a state do not depend on
+    /// which outputs the host happened to read.
+    pub fn save_state(&mut self) -> Vec<u8> {
+        if self.details_dirty {
+            if let Some(m) = self.model.as_mut() {
+                m.refresh_detail_outputs();
+            }
+            self.details_dirty = false;
+        }
         let mut h = Writer::default();
         h.u32(self.state as u32);
         h.f64(self.start_time);

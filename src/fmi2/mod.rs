@@ -1,7 +1,9 @@
 //! The FMI 2.0 C ABI: every function of the common and co-simulation API. The only `unsafe`
 //! code of the crate is here: pointers from the host are null-checked and turned into slices,
-//! then the safe [`instance::Instance`] does the work inside `catch_unwind`, so no panic crosses
-//! the C boundary (a caught panic logs a fatal message and returns `fmi2Fatal`).
+//! then the [`instance::Instance`] does the work inside `catch_unwind`, so no panic crosses the C
+//! boundary (a caught panic logs a fatal message and returns `fmi2Fatal`). Besides the exports,
+//! the real-time get and set paths (`access.rs`) read and write Real variables at their generated
+//! offsets in the variables (`REAL_SLOT`, whose offsets and types the compiler checks).
 //!
 //! Functions this FMU does not support (directional derivatives, input derivatives, asynchronous
 //! steps) return `fmi2Error` with a logged reason; modelDescription.xml flags them false.

@@ -396,6 +396,16 @@ impl Snapshot for Model {
         self.next_tick = r.u64()?;
         self.t = r.f64()?;
         self.on_grid = r.bool()?;
+        // the clock must be one this model can have reached: a tick count an f64 holds exactly,
+        // and the time within the tick before the next grid point (else a step could not end)
+        let (next, t, ts) = (self.next_tick, self.t, self.vars.params.ts_control);
+        if next >= 1 << 53 {
+            return Err(format!("state has a tick count {next} beyond 2^53"));
+        }
+        let g = self.grid_time(next);
+        if !(t <= g + TIME_TOLERANCE && t >= g - ts - TIME_TOLERANCE) {
+            return Err(format!("state's time {t} s does not fit its next tick {next} (at {g} s)"));
+        }
         self.mode = DrivingMode::from_i32(r.u32()? as i32).ok_or("state has an invalid driving mode")?;
         self.powertrain.restore(r)?;
         self.slip_control.restore(r)?;
@@ -498,5 +508,27 @@ mod tests {
             out
         };
         assert_eq!(run(), run());
+    }
+    #[test]
+    fn a_state_with_an_impossible_clock_is_refused() {
+        let mut m = model("awd_2x2.toml");
+        for _ in 0..10 {
+            let t = m.time();
+            m.do_step(t, 0.0025).unwrap();
+        }
+        let mut w = Writer::default();
+        m.save(&mut w);
+        // the saved state itself restores
+        m.clone().restore(&mut Reader::new(&w.buf)).unwrap();
+        let with = |next: u64, t: f64| {
+            let mut b = w.buf.clone();
+            b[..8].copy_from_slice(&next.to_le_bytes());
+            b[8..16].copy_from_slice(&t.to_le_bytes());
+            m.clone().restore(&mut Reader::new(&b))
+        };
+        assert!(with(1 << 63, m.time()).unwrap_err().contains("2^53"));
+        assert!(with(3, m.time()).unwrap_err().contains("does not fit"));
+        assert!(with(m.next_tick, f64::NAN).is_err());
+        assert!(with(m.next_tick, m.time()).is_ok());
     }
 }

@@ -53,6 +53,7 @@
 
 use super::smf::smf;
 use super::smooth::{smooth, span_points};
+use crate::model::clamp_ordered;
 use crate::model::interp::locate;
 
 /// Smallest accepted `MeshSteps` (the variable table's): the pedal axis needs the nodes {0, d, 1}.
@@ -222,7 +223,7 @@ fn lerp_ab(a: f64, b: f64, t: f64) -> f64 {
 /// [`lerp_ab`] with its bounds `[min(a,b), max(a,b)]` already formed (a map cell's edge).
 fn lerp_ab_within(a: f64, b: f64, t: f64, [lo, hi]: [f64; 2]) -> f64 {
     let x = (1.0 - t) * a + t * b;
-    within(x, lo, hi)
+    clamp_ordered(x, lo, hi)
 }
 
 /// Interpolation exact at `t = 0`, `t = 1` and for `a == b`, never leaving
@@ -241,19 +242,7 @@ fn lerp_t(a: f64, b: f64, t: f64) -> f64 {
     } else {
         (b, a)
     };
-    within(a + t * (b - a), lo, hi)
-}
-
-/// `x.clamp(lo, hi)` for bounds known to be ordered (a min and a max, or an axis' ends): the same
-/// comparisons, without `clamp`'s check of the bounds.
-#[inline(always)]
-fn within(x: f64, lo: f64, hi: f64) -> f64 {
-    let x = if x < lo { lo } else { x };
-    if x > hi {
-        hi
-    } else {
-        x
-    }
+    clamp_ordered(a + t * (b - a), lo, hi)
 }
 
 /// Splits `total` intervals over segments proportionally to their lengths
@@ -502,7 +491,7 @@ impl ThrottleMap {
     #[inline(always)]
     pub fn lookup(&self, pedal: f64, speed_kmh: f64) -> f64 {
         let p = if pedal.is_nan() { 0.0 } else { pedal.clamp(0.0, 1.0) };
-        let v = if speed_kmh.is_nan() { 0.0 } else { within(speed_kmh, 0.0, self.speed_max_kmh) };
+        let v = if speed_kmh.is_nan() { 0.0 } else { clamp_ordered(speed_kmh, 0.0, self.speed_max_kmh) };
         let (j, tp) = AxisCell::locate(|| &self.pedal, p, &self.hint.0[0]);
         let (i, tv) = AxisCell::locate(|| &self.speed_kmh, v, &self.hint.0[1]);
         let MapCell { corners: c, bounds } = &self.cells[j * (self.speed_kmh.len() - 1) + i];

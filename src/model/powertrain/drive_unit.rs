@@ -232,7 +232,8 @@ impl std::ops::IndexMut<usize> for Column {
 /// One exact discretization, stored by its structure: x⁺ᵣ = Σ_c Φ[r][c] x_c (c < 3) plus
 /// Γ[r]·u, plus xᵣ itself for the impulse rows 3 and 4. Stored by columns (`phi[c][r]` is
 /// Φ[r][c], `gamma[c][r]` is Γ[r][c]), so a step is five scaled columns added up, row by row in
-/// the same order.
+/// the same order; row 4 (∫T_EM) leaves out its entries that are exactly 0 when
+/// `torque_impulse_only` says so (see [`Discrete::apply_to`]).
 #[derive(Clone, Copy, Debug)]
 pub struct Discrete {
     pub h: f64,

@@ -536,8 +536,8 @@ impl Powertrain {
     }
 
     /// Each motor's own (motoring, generating) torque limits at its present speed, derated, in
-    /// unit order (front units, then rear): what both the availability and the control of a
-    /// tick use, computed once.
+    /// unit order (front units, then rear), as [`Powertrain::limits_and_availability`] computes
+    /// and keeps them for the tick's control.
     pub fn own_limits(&self, p: &Params, derate: &[f64; 6]) -> OwnLimits {
         let mut own = [(0.0, 0.0); MAX_UNITS];
         limits_into(&self.axles, self.driveline_lossy, p, derate, &mut own);
@@ -551,7 +551,8 @@ impl Powertrain {
     }
 
     /// [`Powertrain::control`] with the tick's [`Powertrain::own_limits`] (kept by
-    /// [`Powertrain::limits_and_availability`]).
+    /// [`Powertrain::limits_and_availability`]). Call that first in the same tick, with the same
+    /// parameters and derating: this one uses the limits it kept and does not compute them again.
     pub fn control_with(&mut self, p: &Params, req: &[f64; 4], derate: &[f64; 6], p_discharge: f64, p_charge: f64) {
         let r = &mut self.req;
         // the motoring and the generating sums of the requested powers, in unit order
@@ -642,7 +643,8 @@ impl Powertrain {
         }
         let p0 = self.power_now;
         // the battery power at the segment's end, T_EM · ω_m summed in unit order as
-        // [`Powertrain::refresh`] does
+        // [`Powertrain::refresh`] does, from −0 as `Iterator::sum` starts (so a sum of zeros
+        // keeps the same sign of zero)
         let [front, rear] = &mut self.axles;
         let p1 = advance_axle_lossless(front, seg, pair(wheel_speed, 0), -0.0);
         let p1 = advance_axle_lossless(rear, seg, pair(wheel_speed, 1), p1);

@@ -12,14 +12,4 @@ pub mod split;
 pub mod vectoring;
 pub mod yaw_control;
 
-/// `x.clamp(lo, hi)` for bounds that are ordered by construction (`lo = −hi` of an `hi ≥ 0`):
-/// the same comparisons, without `clamp`'s check of the bounds.
-#[inline(always)]
-pub(crate) fn clamp_ordered(x: f64, lo: f64, hi: f64) -> f64 {
-    let x = if x < lo { lo } else { x };
-    if x > hi {
-        hi
-    } else {
-        x
-    }
-}
+pub(crate) use crate::model::clamp_ordered;

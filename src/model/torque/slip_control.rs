@@ -271,11 +271,13 @@ impl SlipPid {
 
     /// [`SlipPid::step_from`] with the step `dt` ([`checked_dt`]) and the P and D gains
     /// ([`PdGains`], of a [`checked_gain`] scale) already checked, and a slip that is not NaN
-    /// (a NaN slip counts as 0: [`SlipControl::step`]'s slips are finite): what
-    /// [`SlipControl::step`] calls, having checked them once per tick. `None` = inactive.
+    /// (the callers map a NaN slip to 0: [`SlipPid::step_from`] does, and
+    /// [`SlipControl::step`]'s slips are finite): what [`SlipControl::step`] calls, having
+    /// checked them once per tick. `None` = inactive.
     #[inline]
     fn step_checked(&mut self, w: &WheelSlip, dt: f64, params: &SlipControlParams, gains: &PdGains) -> Option<f64> {
         let WheelSlip { slip, allowed, request_nm, applied_nm } = *w;
+        debug_assert!(!slip.is_nan(), "a NaN slip reached the controller");
         if request_nm.is_nan() || request_nm <= 0.0 {
             self.clear();
             return None;
