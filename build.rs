@@ -758,8 +758,9 @@ fn rust_code(vars: &[Resolved], guid: &str) -> String {
     // the real-time path of fmi2SetReal / fmi2GetReal: per Real value reference, the input's
     // range (finite bounds, so a non-finite value fails the test) or an empty range for anything
     // else, which sends the call to the checked path; where the variable lives in Vars (every
-    // Real is an f64 field or an element of an f64 array: get_real_vr below reads the same paths
-    // as f64, and `real_slots_match_the_dispatch` checks the table against it); its VARIABLES index
+    // Real is an f64 field or an element of an f64 array, checked below;
+    // `real_slots_match_the_dispatch` checks the table against get_real/set_real); its VARIABLES
+    // index
     let slots: Vec<String> = vars
         .iter()
         .enumerate()
@@ -865,25 +866,6 @@ fn rust_code(vars: &[Resolved], guid: &str) -> String {
         }
         let _ = writeln!(s, "        _ => {{}}\n    }}\n}}");
     }
-    // the dispatch by value reference (dense per type, so one jump table): what the tests check
-    // REAL_SLOT against, and a second type check of every Real's path as f64
-    let reals: Vec<&Resolved> = vars.iter().filter(|r| r.v.ty == "Real").collect();
-    let _ = writeln!(s, "/// Value of the Real variable with value reference `vr`; None for an unknown one.");
-    let _ = writeln!(s, "#[inline]");
-    let _ = writeln!(s, "pub fn get_real_vr(v: &Vars, vr: u32) -> Option<f64> {{");
-    let _ = writeln!(s, "    Some(match vr {{");
-    for r in &reals {
-        let _ = writeln!(s, "        {} => v.{},", r.vr, r.v.rust);
-    }
-    let _ = writeln!(s, "        _ => return None,\n    }})\n}}");
-    let _ = writeln!(s, "/// Sets the Real variable with value reference `vr` (nothing for an unknown one).");
-    let _ = writeln!(s, "#[inline]");
-    let _ = writeln!(s, "pub fn set_real_vr(v: &mut Vars, vr: u32, x: f64) {{");
-    let _ = writeln!(s, "    match vr {{");
-    for r in &reals {
-        let _ = writeln!(s, "        {} => v.{} = x,", r.vr, r.v.rust);
-    }
-    let _ = writeln!(s, "        _ => {{}}\n    }}\n}}");
     // defaults
     let _ = writeln!(s, "/// Sets every input and parameter to its start value (params/default.toml for parameters).");
     let _ = writeln!(s, "pub fn set_start_values(v: &mut Vars) {{");

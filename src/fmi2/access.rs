@@ -348,19 +348,20 @@ impl Instance {
 mod tests {
     use super::*;
 
-    /// Every Real value reference's slot reads and writes the field the generated dispatch
-    /// (get_real_vr / set_real_vr) does, names its variable, and has the input's range (empty for
-    /// anything that is not an input).
+    /// Every Real value reference's slot reads and writes the field the generated dispatch by
+    /// VARIABLES index (get_real / set_real, what parameter files and FMU states use) does,
+    /// names its variable, and has the input's range (empty for anything that is not an input).
     #[test]
     fn real_slots_match_the_dispatch() {
         let mut v = crate::fmu::start_values();
         for (vr, slot) in g::REAL_SLOT.iter().enumerate() {
             let vr = vr as u32;
+            assert_eq!(g::index_real(vr), Some(slot.index), "vr {vr}");
             let x = 1000.0 + vr as f64;
             // SAFETY: a REAL_SLOT entry
             unsafe { write_real(&mut v, slot, x) };
-            assert_eq!(g::get_real_vr(&v, vr), Some(x), "vr {vr}");
-            g::set_real_vr(&mut v, vr, -x);
+            assert_eq!(g::get_real(&v, slot.index), x, "vr {vr}");
+            g::set_real(&mut v, slot.index, -x);
             // SAFETY: a REAL_SLOT entry
             assert_eq!(unsafe { read_real(&v, slot) }, -x, "vr {vr}");
             let info = &VARIABLES[slot.index];
@@ -379,8 +380,9 @@ mod tests {
         // every Real variable has its slot
         let n = VARIABLES.iter().filter(|i| i.ty == VarType::Real).count();
         assert_eq!(g::REAL_SLOT.len(), n);
-        assert_eq!(g::get_real_vr(&v, n as u32), None);
+        assert_eq!(g::index_real(n as u32), None);
     }
+
     /// A step that leaves the deferred outputs (Model::do_step_deferred) has every other output
     /// as the full step has it, bit for bit, and refreshing the deferred ones then gives every
     /// output of the full step: the `deferred` flags are exactly what Model::refresh_detail_outputs

@@ -343,6 +343,7 @@ mod tests {
     /// set between steps.
     #[test]
     fn deferred_outputs_read_as_the_full_step_has_them() {
+        use crate::fmu::generated as g;
         let mut i = inst();
         i.set_string(&[vr("ParamsFile")], &[c"awd_2x2.toml"]).ok().unwrap();
         i.enter_initialization_mode().ok().unwrap();
@@ -359,7 +360,7 @@ mod tests {
             let u = [0.2 + 0.001 * n as f64, 10.0, 30.0 + 0.01 * n as f64, 31.0];
             i.set_real(&ins, &u).ok().unwrap();
             for (k, x) in ins.iter().zip(u) {
-                crate::fmu::generated::set_real_vr(&mut full.vars, *k, x);
+                g::set_real(&mut full.vars, g::index_real(*k).unwrap(), x);
             }
             let t = full.time();
             i.do_step(t, 1e-3).ok().unwrap();
@@ -367,7 +368,7 @@ mod tests {
             if n % 50 == 25 {
                 // an input set after the step makes every output current again
                 i.set_real(&[ins[2]], &[30.5]).ok().unwrap();
-                crate::fmu::generated::set_real_vr(&mut full.vars, ins[2], 30.5);
+                g::set_real(&mut full.vars, g::index_real(ins[2]).unwrap(), 30.5);
                 full.refresh_outputs();
             }
             let names = reads[n % reads.len()];
@@ -375,7 +376,7 @@ mod tests {
             let mut got = vec![0.0; vrs.len()];
             i.get_real(&vrs, &mut got).ok().unwrap();
             for (k, name) in vrs.iter().zip(names) {
-                let want = crate::fmu::generated::get_real_vr(&full.vars, *k).unwrap();
+                let want = g::get_real(&full.vars, g::index_real(*k).unwrap());
                 let at = vrs.iter().position(|x| x == k).unwrap();
                 assert_eq!(got[at].to_bits(), want.to_bits(), "step {n}: {name}");
             }

@@ -917,16 +917,8 @@ mod tests {
                     let got = locate(axis, x, h);
                     assert!(got.0 == want.0 && got.1.to_bits() == want.1.to_bits(), "{axis:?} {x} {h}");
                 }
-            }
-        }
-        // the map's own hint, a cell kept with its bounds: from any kept cell, the search's
-        // cell and fraction
-        for axis in axes {
-            let (lo, hi) = (axis[0], axis[axis.len() - 1]);
-            let mut xs: Vec<f64> = axis.to_vec();
-            xs.extend((0..500).map(|_| rng.f(lo, hi)));
-            for x in xs {
-                let want = locate(axis, x, usize::MAX);
+                // the map's own hint, a cell kept with its bounds: from any kept cell, the
+                // search's cell and fraction
                 let kept = (0..axis.len() - 1).map(|i| AxisCell::of(axis, i));
                 for cell in kept.chain([AxisCell::default()]) {
                     let hint = std::cell::Cell::new(cell);

@@ -259,16 +259,11 @@ impl Discrete {
         if !self.torque_impulse_only {
             return self.apply_full_to(x, t_cmd, w_w);
         }
-        let [p0, p1, p2] = &self.phi;
-        let [g0, g1, _] = &self.gamma;
+        let [p0, _, _] = &self.phi;
+        let [g0, _, _] = &self.gamma;
         let old = *x;
         for r in 0..NX - 1 {
-            x[r] = p0[r] * old[0]
-                + p1[r] * old[1]
-                + p2[r] * old[2]
-                + g0[r] * t_cmd
-                + g1[r] * w_w
-                + if r >= NC { old[r] } else { 0.0 };
+            x[r] = self.row(r, &old, t_cmd, w_w);
         }
         // Row 4 without the terms of its zero entries: with the state and the wheel speed finite,
         // each is a ±0, and adding a ±0 leaves a sum as it is but for the sign of a zero sum; the
@@ -280,17 +275,23 @@ impl Discrete {
     #[cold]
     #[inline(never)]
     fn apply_full_to(&self, x: &mut State, t_cmd: f64, w_w: f64) {
-        let [p0, p1, p2] = &self.phi;
-        let [g0, g1, _] = &self.gamma;
         let old = *x;
         for r in 0..NX {
-            x[r] = p0[r] * old[0]
-                + p1[r] * old[1]
-                + p2[r] * old[2]
-                + g0[r] * t_cmd
-                + g1[r] * w_w
-                + if r >= NC { old[r] } else { 0.0 };
+            x[r] = self.row(r, &old, t_cmd, w_w);
         }
+    }
+
+    /// Row `r` of x⁺ = Φ x + Γ [t_cmd, w_w, 0] from the state `old`, every entry.
+    #[inline(always)]
+    fn row(&self, r: usize, old: &State, t_cmd: f64, w_w: f64) -> f64 {
+        let [p0, p1, p2] = &self.phi;
+        let [g0, g1, _] = &self.gamma;
+        p0[r] * old[0]
+            + p1[r] * old[1]
+            + p2[r] * old[2]
+            + g0[r] * t_cmd
+            + g1[r] * w_w
+            + if r >= NC { old[r] } else { 0.0 }
     }
 
     /// x⁺ = Φ x + Γ [t_cmd, w_w, t_d] with `t_d` the (signed) drag input at the rotor.
